@@ -99,7 +99,10 @@ N_LOADS = 5
 # carried clock/state of the loop
 K_T_PREV, K_STARTED = 0, 1
 K_PF_LAST = 2  # 4 entries: time of each wheel's last peak-friction update
-N_CLOCK = 6
+K_MU_MEAN = 6  # 4 entries: each wheel's peak-friction mean and one-sigma, as last computed
+K_MU_STD = 10  # (the posterior changes only when it is updated)
+K_MU_STALE = 14  # 4 entries: 1 when the wheel's posterior changed since
+N_CLOCK = 18
 
 
 @dataclass(frozen=True)
@@ -264,6 +267,7 @@ def run_kernel(
             clock[K_STARTED] = 1.0
             for i in range(4):
                 clock[K_PF_LAST + i] = tk - (i * period) / 4.0
+                clock[K_MU_STALE + i] = 1.0
         clock[K_T_PREV] = tk
         nis, n_used = ekf.update(x, cov, z[k], z_valid, uk, p, r_diag, gate, var_bounds,
                                  ws, status)
@@ -377,7 +381,13 @@ def run_kernel(
                                             pf_last_point[i], pf_scratch,
                                             p_loads[P.FZ0_FL + i])
                     clock[K_PF_LAST + i] = tk
-            mean, sd = pf.peak_friction_moments(pf_state, i, mus, pf_p)
+                    clock[K_MU_STALE + i] = 1.0
+            if clock[K_MU_STALE + i] > 0.0:
+                clock[K_MU_MEAN + i], clock[K_MU_STD + i] = pf.peak_friction_moments(
+                    pf_state, i, mus, pf_p)
+                clock[K_MU_STALE + i] = 0.0
+            mean = clock[K_MU_MEAN + i]
+            sd = clock[K_MU_STD + i]
             out_fz[k, i] = fz[i]
             # the mass's share: F and F_N share it, so the friction's evidence leaves it out
             out_fz_std[k, i] = math.sqrt(fz_std[i] ** 2
