@@ -80,7 +80,13 @@ STATUS_USED = 1
 STATUS_REJECTED = 2
 STATUS_DOWNWEIGHTED = 3
 
-# Workspace: (matrices (3, N, N): A, F P, (F P)'; vectors (4, N): xdot, b, K, row values;
+_GROUP = 4  # scalar updates applied to P together
+_V_K = 4  # workspace vector rows: gains, T = total K - b, and b of the pending rows
+_V_T = _V_K + _GROUP
+_V_B = _V_T + _GROUP
+_N_VECS = _V_B + _GROUP
+# Workspace: (matrices (3, N, N): A, F P, (F P)'; vectors (_N_VECS, N): xdot, b, K, row
+# values, then the pending rows' K, T, b;
 # ints: CSR pattern of A, measurement-row indices, consecutive-rejection counters).
 _I_PTR = 0
 _I_COL = N_STATES + 1
@@ -111,7 +117,7 @@ def make_workspace() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     workspace per filter (it holds a little filter state).
     """
     mats = np.zeros((3, N_STATES, N_STATES))
-    vecs = np.zeros((4, N_STATES))
+    vecs = np.zeros((_N_VECS, N_STATES))
     iwork = np.zeros(_I_SIZE, dtype=np.int64)
     mask = _jacobian_pattern()
     np.fill_diagonal(mask, False)  # the diagonal is handled apart, with the copy
@@ -266,6 +272,33 @@ def _clamp_state(x, p):
             x[k] = 1.1 * r0
 
 
+@njit(cache=True, fastmath={"contract"})
+def _apply_pending(P, vecs, pending):
+    """P += sum_j K_j T_j' - B_j K_j' over the ``pending`` rows held in ``vecs``."""
+    if pending == 4:
+        for i in range(N_STATES):
+            k1 = vecs[_V_K, i]
+            k2 = vecs[_V_K + 1, i]
+            k3 = vecs[_V_K + 2, i]
+            k4 = vecs[_V_K + 3, i]
+            b1 = vecs[_V_B, i]
+            b2 = vecs[_V_B + 1, i]
+            b3 = vecs[_V_B + 2, i]
+            b4 = vecs[_V_B + 3, i]
+            for c in range(N_STATES):
+                P[i, c] += (k1 * vecs[_V_T, c] - b1 * vecs[_V_K, c]
+                            + k2 * vecs[_V_T + 1, c] - b2 * vecs[_V_K + 1, c]
+                            + k3 * vecs[_V_T + 2, c] - b3 * vecs[_V_K + 2, c]
+                            + k4 * vecs[_V_T + 3, c] - b4 * vecs[_V_K + 3, c])
+        return
+    for j in range(pending):
+        for i in range(N_STATES):
+            ki = vecs[_V_K + j, i]
+            bi = vecs[_V_B + j, i]
+            for c in range(N_STATES):
+                P[i, c] += ki * vecs[_V_T + j, c] - bi * vecs[_V_K + j, c]
+
+
 @njit(cache=True)
 def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
     """Measurement update in place, one scalar at a time, Joseph form (eq. 10-11, not 12).
@@ -289,11 +322,11 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
     """
     mats, vecs, iwork = ws
     n = x.shape[0]
-    tmp = vecs[0]
     b = vecs[1]
     kg = vecs[2]
     val = vecs[3]
     idx = iwork[_I_IDX:_I_IDX + 16]
+    pending = 0  # rows whose Joseph terms are not yet in P
     nis = 0.0
     n_used = 0
     front_phase = iwork[_I_STEP] % 2 == 0
@@ -317,7 +350,7 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
             r += sig * sig
             if ALTERNATE_PRIORS:
                 r *= 2.0  # applied every other step: same information per second
-        # b = P h'
+        # b = P h', with P as the pending rows leave it: P_stored + sum_j K_j T_j' - B_j K_j'
         for c in range(n):
             b[c] = 0.0
         for jj in range(nnz):
@@ -325,6 +358,14 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
             rj = idx[jj]
             for c in range(n):
                 b[c] += vj * P[rj, c]
+        for j in range(pending):
+            th = 0.0
+            kh = 0.0
+            for jj in range(nnz):
+                th += val[jj] * vecs[_V_T + j, idx[jj]]
+                kh += val[jj] * vecs[_V_K + j, idx[jj]]
+            for c in range(n):
+                b[c] += vecs[_V_K + j, c] * th - vecs[_V_B + j, c] * kh
         s = 0.0
         for jj in range(nnz):
             s += val[jj] * b[idx[jj]]
@@ -356,13 +397,17 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
         # Joseph form for a scalar row h with gain K (b = P h', total = h P h' + r):
         # (I - K h) P (I - K h)' + K r K' = P - K b' - b K' + total K K'
         #                                 = P + K (total K - b)' - b K'
+        # held as (K, T = total K - b, b) and applied to P four rows at a time (one pass over
+        # P per four rows: the pass, not the arithmetic, is what costs)
         for c in range(n):
-            tmp[c] = total * kg[c] - b[c]
-        for i2 in range(n):
-            ki = kg[i2]
-            bi = b[i2]
-            for c in range(n):
-                P[i2, c] += ki * tmp[c] - bi * kg[c]
+            vecs[_V_K + pending, c] = kg[c]
+            vecs[_V_T + pending, c] = total * kg[c] - b[c]
+            vecs[_V_B + pending, c] = b[c]
+        pending += 1
+        if pending == _GROUP:
+            _apply_pending(P, vecs, pending)
+            pending = 0
+    _apply_pending(P, vecs, pending)
     _condition(P, var_bounds)
     _clamp_state(x, p)
     return nis, n_used
