@@ -16,7 +16,9 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
   of every update.
 - Tire-prior pseudo-measurements (process_model.py) alternate between the axles: the front
   wheels' on even updates, the rear's on odd ones, each with twice its variance -- the same
-  information per second at half the cost (``ALTERNATE_PRIORS``).
+  information per second at half the cost (``ALTERNATE_PRIORS``). A wheel's longitudinal
+  prior is skipped while its speed sensor is used and it is not near lock: eq. (7) then ties
+  its force to the measured spin and the torques, better than a guessed tire curve does.
 - Innovation gating: a sensor measurement whose normalised innovation squared exceeds its gate
   (chi-square, one degree of freedom; default 40, wheel speeds 400: a locking wheel outruns the
   model without being a faulty sensor) is rejected and counted; after
@@ -272,6 +274,20 @@ def _clamp_state(x, p):
             x[k] = 1.1 * r0
 
 
+@njit(cache=True)
+def _wheel_speed_holds_fx(i, x, status):
+    """Whether wheel i's longitudinal force needs no tire prior this update.
+
+    With the wheel's speed measured (and used), eq. (7) ties its longitudinal force to the
+    spin and the torques; only a wheel near lock (R omega below half the car's speed) slides
+    with a reactive brake torque, where eq. (7) says nothing and the prior is the only
+    information. Skipping the prior elsewhere saves two scalar updates per step.
+    """
+    if status[Z.OMEGA_FL + i] != STATUS_USED:
+        return False
+    return x[S.RADIUS_FL + i] * x[S.OMEGA_FL + i] > 0.5 * x[S.VX]
+
+
 @njit(cache=True, fastmath={"contract"})
 def _apply_pending(P, vecs, pending):
     """P += sum_j K_j T_j' - B_j K_j' over the ``pending`` rows held in ``vecs``."""
@@ -337,6 +353,8 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
             continue
         prior_row = k >= N_SENSOR_MEAS
         if prior_row and ALTERNATE_PRIORS and (((k - N_SENSOR_MEAS) % 4 < 2) != front_phase):
+            continue
+        if k >= Z.FX_PRIOR_FL and _wheel_speed_holds_fx(k - Z.FX_PRIOR_FL, x, status):
             continue
         zk = 0.0 if prior_row else z[k]
         if math.isnan(zk):
@@ -491,6 +509,9 @@ def update_numpy(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, reject_counts
             continue
         prior_row = k >= N_SENSOR_MEAS
         if prior_row and ALTERNATE_PRIORS and (((k - N_SENSOR_MEAS) % 4 < 2) != front_phase):
+            continue
+        if k >= Z.FX_PRIOR_FL and _pure_python(_wheel_speed_holds_fx)(
+                k - Z.FX_PRIOR_FL, x, status):
             continue
         zk = 0.0 if prior_row else z[k]
         if math.isnan(zk):
