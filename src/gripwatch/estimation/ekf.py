@@ -142,7 +142,7 @@ def rejection_counts(ws) -> np.ndarray:
 # numba kernels
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sparse_row_combination(a, src, dst, i, diag, dt, iwork):
     """dst[i] = (1 + dt a[i, i]) src[i] + dt sum_{j in pattern(i)} a[i, j] src[j].
 
@@ -187,7 +187,7 @@ def _sparse_row_combination(a, src, dst, i, diag, dt, iwork):
         kk += 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def predict(x, P, u, p, q, dt, var_bounds, ws):
     """Time update in place: x += f(x, u) dt (eq. 14); P = F P F' + diag(q) dt, F = I + A dt.
 
@@ -229,7 +229,15 @@ def predict(x, P, u, p, q, dt, var_bounds, ws):
     _clamp_state(x, p)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def _mirror_upper(P):
+    """Lower triangle := upper triangle."""
+    for i in range(N_STATES):
+        for j in range(i + 1, N_STATES):
+            P[j, i] = P[i, j]
+
+
+@njit(cache=True, error_model="numpy")
 def _condition(P, var_bounds):
     """Symmetrise and keep the diagonal within bounds without breaking positive definiteness."""
     n = P.shape[0]
@@ -241,7 +249,7 @@ def _condition(P, var_bounds):
     _bound_diagonal(P, var_bounds)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _bound_diagonal(P, var_bounds):
     """Diagonal within [var_min, var_max]: a too-large variance scales its row and column."""
     n = P.shape[0]
@@ -263,7 +271,7 @@ def _bound_diagonal(P, var_bounds):
                 P[i, i] = var_bounds[0, i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _clamp_state(x, p):
     r0 = p[34]
     for i in range(4):
@@ -274,7 +282,7 @@ def _clamp_state(x, p):
             x[k] = 1.1 * r0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _wheel_speed_holds_fx(i, x, status):
     """Whether wheel i's longitudinal force needs no tire prior this update.
 
@@ -288,11 +296,15 @@ def _wheel_speed_holds_fx(i, x, status):
     return x[S.RADIUS_FL + i] * x[S.OMEGA_FL + i] > 0.5 * x[S.VX]
 
 
-@njit(cache=True, fastmath={"contract"})
-def _apply_pending(P, vecs, pending):
-    """P += sum_j K_j T_j' - B_j K_j' over the ``pending`` rows held in ``vecs``."""
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _apply_pending(P, vecs, pending, upper_only):
+    """P += sum_j K_j T_j' - B_j K_j' over the ``pending`` rows held in ``vecs``.
+
+    The sum is symmetric: ``upper_only`` forms only the upper triangle (the caller mirrors).
+    """
     if pending == 4:
         for i in range(N_STATES):
+            c0 = i if upper_only else 0
             k1 = vecs[_V_K, i]
             k2 = vecs[_V_K + 1, i]
             k3 = vecs[_V_K + 2, i]
@@ -301,7 +313,7 @@ def _apply_pending(P, vecs, pending):
             b2 = vecs[_V_B + 1, i]
             b3 = vecs[_V_B + 2, i]
             b4 = vecs[_V_B + 3, i]
-            for c in range(N_STATES):
+            for c in range(c0, N_STATES):
                 P[i, c] += (k1 * vecs[_V_T, c] - b1 * vecs[_V_K, c]
                             + k2 * vecs[_V_T + 1, c] - b2 * vecs[_V_K + 1, c]
                             + k3 * vecs[_V_T + 2, c] - b3 * vecs[_V_K + 2, c]
@@ -311,11 +323,12 @@ def _apply_pending(P, vecs, pending):
         for i in range(N_STATES):
             ki = vecs[_V_K + j, i]
             bi = vecs[_V_B + j, i]
-            for c in range(N_STATES):
+            c0 = i if upper_only else 0
+            for c in range(c0, N_STATES):
                 P[i, c] += ki * vecs[_V_T + j, c] - bi * vecs[_V_K + j, c]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
     """Measurement update in place, one scalar at a time, Joseph form (eq. 10-11, not 12).
 
@@ -359,6 +372,9 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
         zk = 0.0 if prior_row else z[k]
         if math.isnan(zk):
             continue
+        if pending == _GROUP:
+            _apply_pending(P, vecs, pending, False)
+            pending = 0
         h, nnz = measurement_row(k, x, u, p, idx, val)
         r = r_diag[k]
         if prior_row:
@@ -422,11 +438,10 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
             vecs[_V_T + pending, c] = total * kg[c] - b[c]
             vecs[_V_B + pending, c] = b[c]
         pending += 1
-        if pending == _GROUP:
-            _apply_pending(P, vecs, pending)
-            pending = 0
-    _apply_pending(P, vecs, pending)
-    _condition(P, var_bounds)
+    # the last group: the upper triangle, mirrored (P exactly symmetric)
+    _apply_pending(P, vecs, pending, True)
+    _mirror_upper(P)
+    _bound_diagonal(P, var_bounds)
     _clamp_state(x, p)
     return nis, n_used
 
@@ -759,7 +774,7 @@ def initial_state(first_sample, vehicle, tuning: FilterTuning | None = None,
     return x, tuning.p0_matrix()
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_filter(x0, P0, t, u_seq, z_seq, z_valid, p, q, r_diag, gate, var_bounds, ws):
     """Filter a whole log: predict to each sample time, then update with its measurements.
 

@@ -190,7 +190,7 @@ class EstimatorTuning:
 # the kernel
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _wheel_velocity(i, x, steer, p):
     """Wheel-centre velocity in the wheel's own frame (eq. 18-19 with the track width)."""
     xi = p[6 + i]
@@ -204,7 +204,7 @@ def _wheel_velocity(i, x, steer, p):
     return ub, vb
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _wheel_slip(i, x, cov, steer, p, omega_meas, omega_var, rad, rad_var):
     """Theoretical slips of wheel i (eq. 18-21 corrected) and their variances.
 
@@ -231,7 +231,7 @@ def _wheel_slip(i, x, cov, steer, p, omega_meas, omega_var, rad, rad_var):
     return sx, sy, max(var_sx, 0.0), max(var_sy, 0.0), vxw
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_kernel(
     k0, k1, t, z, u, z_valid,
     x, cov, p, q, r_diag, gate, var_bounds, ws, status, u_prev,

@@ -223,7 +223,7 @@ def mu_grid(p: np.ndarray) -> np.ndarray:
     return lo + width * (0.5 + np.arange(N_MU))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def reset_peak_friction(state: np.ndarray, p: np.ndarray) -> None:
     """The prior: flat in mu and shape, each bin's stiffness at the prior (in place)."""
     cx0 = p[PF.CX0]
@@ -246,7 +246,7 @@ def new_peak_friction_state(p: np.ndarray, n_wheels: int = 4) -> np.ndarray:
     return state
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def shape(x: float, brush_weight: float) -> tuple[float, float]:
     """Normalised force ``g(x)`` and its slope ``g'(x)`` for a brush/Dugoff blend."""
     # Brush, parabolic pressure (Pacejka 2012, sec. 3.3): 1 - (1 - theta sigma)^3, theta sigma = x/3
@@ -267,7 +267,7 @@ def shape(x: float, brush_weight: float) -> tuple[float, float]:
     return a * gb + (1.0 - a) * gd, a * dgb + (1.0 - a) * dgd
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def theoretical_slip(vx_wheel: float, vy_wheel: float, omega: float, radius: float
                      ) -> tuple[float, float]:
     """Theoretical slips ``(s_x, s_y)`` of a wheel from its own velocity in its frame.
@@ -288,7 +288,7 @@ def theoretical_slip(vx_wheel: float, vy_wheel: float, omega: float, radius: flo
     return kappa / den, tan_alpha / den
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _diffuse(state: np.ndarray, wheel: int, p: np.ndarray, elapsed: float,
              scratch: np.ndarray) -> None:
     """Time update of one wheel's posterior: mu random walk, jump mixing, stiffness walk."""
@@ -314,7 +314,7 @@ def _diffuse(state: np.ndarray, wheel: int, p: np.ndarray, elapsed: float,
         state[wheel, G.PYY, b] += q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _stiffness_penalty(cx: float, cy: float, p: np.ndarray) -> float:
     """-log prior density of a stiffness pair (up to a constant): independent normals."""
     sx = p[PF.C_REL_STD] * p[PF.CX0]
@@ -324,7 +324,7 @@ def _stiffness_penalty(cx: float, cy: float, p: np.ndarray) -> float:
     return 0.5 * (dx * dx + dy * dy)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz", "afn"})
 def peak_friction_update(
     state: np.ndarray,
     wheel: int,
@@ -471,7 +471,7 @@ def peak_friction_update(
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def peak_friction_moments(state: np.ndarray, wheel: int, mus: np.ndarray, p: np.ndarray
                           ) -> tuple[float, float]:
     """Posterior mean and one-sigma of mu for one wheel (shapes marginalised)."""
