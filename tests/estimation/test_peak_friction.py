@@ -167,3 +167,38 @@ def test_reference_brake_mu_0_8_is_bounded_not_confidently_wrong(reference_log):
         # the tires use ~0.56-0.59 of friction: mu is bounded from below, not pinned
         assert mean - 2 * sd <= 0.8 <= mean + 2 * sd
         assert mean - 2 * sd >= 0.5
+
+
+def _marginal(w):
+    m = np.empty(pf.N_MU)
+    pf.marginal(w.state, 0, m)
+    return m
+
+
+def test_a_wheel_that_learnt_nothing_reports_what_its_track_partner_found(rng):
+    front, rear = Wheel(), Wheel()
+    for s in np.linspace(0.0, 4.0 * 0.3 / 20.0, 250):  # the front saturates on mu 0.3
+        front.feed(tire(0.3, s) + rng.normal(0, 0.01), 0.0, s)
+        rear.feed(0.0 + abs(rng.normal(0, 0.005)), 0.0, 0.0)  # the rear rolls free
+    prior = np.empty(pf.N_MU)
+    pf.track_prior(_marginal(front), front.p, prior)
+    assert prior.sum() == pytest.approx(1.0)
+    assert prior.min() >= front.p[pf.PF.TRACK_MIX] / pf.N_MU * (1 - 1e-12)  # never excludes
+    own_mean, own_sd = rear.moments()
+    assert own_sd > 0.25  # on its own the rear knows nothing
+    mean, sd = pf.fused_moments(_marginal(rear), prior, rear.mus, rear.p, np.empty(pf.N_MU))
+    front_mean, front_sd = front.moments()
+    assert abs(mean - 0.3) < 0.1
+    assert front_sd <= sd < 0.15  # widened by the track spread, never narrower than the source
+
+
+def test_a_wheel_with_its_own_evidence_keeps_it_against_its_partner(rng):
+    front, rear = Wheel(), Wheel()
+    for s in np.linspace(0.0, 0.12, 250):
+        front.feed(tire(0.3, min(s, 0.05)) + rng.normal(0, 0.01), 0.0, min(s, 0.05))
+        rear.feed(tire(0.9, s) + rng.normal(0, 0.01), 0.0, s)  # e.g. just past a change
+    prior = np.empty(pf.N_MU)
+    pf.track_prior(_marginal(front), front.p, prior)
+    mean, _ = pf.fused_moments(_marginal(rear), prior, rear.mus, rear.p, np.empty(pf.N_MU))
+    assert abs(mean - rear.moments()[0]) < 0.05
+    assert abs(mean - 0.9) < 0.1

@@ -102,7 +102,10 @@ K_PF_LAST = 2  # 4 entries: time of each wheel's last peak-friction update
 K_MU_MEAN = 6  # 4 entries: each wheel's peak-friction mean and one-sigma, as last computed
 K_MU_STD = 10  # (the posterior changes only when it is updated)
 K_MU_STALE = 14  # 4 entries: 1 when the wheel's posterior changed since
-N_CLOCK = 18
+K_FUSED_MEAN = 18  # 4 + 4 entries: the reported mu and sigma with the track partner's prior
+K_FUSED_STD = 22
+N_CLOCK = 26
+TRACK_PARTNER = (2, 3, 0, 1)  # fl-rl, fr-rr: the wheel ahead or behind on the same track
 
 
 @dataclass(frozen=True)
@@ -235,7 +238,8 @@ def _wheel_slip(i, x, cov, steer, p, omega_meas, omega_var, rad, rad_var):
 def run_kernel(
     k0, k1, t, z, u, z_valid,
     x, cov, p, q, r_diag, gate, var_bounds, ws, status, u_prev,
-    rls_theta, rls_p, radius_free, pf_state, pf_last_point, pf_scratch, pf_p, mus, cfg, clock,
+    rls_theta, rls_p, radius_free, pf_state, pf_last_point, pf_scratch, pf_marg, pf_p, mus,
+    cfg, clock,
     fz, fz_jac, fz_std, jac_cols, ltr_grad, fy_split, status_counts,
     mass_state, mass_p, p_loads, loads_nominal, mass_scratch, nf_pitch,
     out_x, out_std, out_fz, out_fz_std, out_mu_used, out_mu, out_mu_std, out_misc, out_slip,
@@ -246,8 +250,11 @@ def run_kernel(
     ``clock`` carry over between calls, so running a log in pieces gives the same result.
     ``p_loads`` is the parameter vector of the normal forces (``p`` with the estimated mass),
     ``loads_nominal`` the vehicle file's unsprung mass and static loads (:data:`L_FZ0`),
-    ``mass_scratch`` a (4, 4) scratch array, ``nf_pitch[2]`` the normal forces' pitch mode.
+    ``mass_scratch`` a (4, 4) scratch array, ``nf_pitch[2]`` the normal forces' pitch mode,
+    ``pf_marg`` (3, 4, N_MU) each wheel's mu posterior, the prior it gives its track partner
+    and a scratch row.
     """
+    track = pf_p[pf.PF.TRACK_STD] > 0.0
     max_dt = cfg[C_MAX_DT]
     period = pf_p[pf.PF.UPDATE_PERIOD]
     min_speed = pf_p[pf.PF.MIN_SPEED]
@@ -330,6 +337,7 @@ def run_kernel(
                 else:
                     fy_split[0, i] = x[S.FY_FL + i]
                     fy_split[1, i] = cov[S.FY_FL + i, S.FY_FL + i]
+        changed = 0  # bit i: wheel i's posterior changed in this step
         for i in range(4):
             fx = x[S.FX_FL + i]
             fy = fy_split[0, i]
@@ -383,9 +391,13 @@ def run_kernel(
                     clock[K_PF_LAST + i] = tk
                     clock[K_MU_STALE + i] = 1.0
             if clock[K_MU_STALE + i] > 0.0:
-                clock[K_MU_MEAN + i], clock[K_MU_STD + i] = pf.peak_friction_moments(
-                    pf_state, i, mus, pf_p)
+                pf.marginal(pf_state, i, pf_marg[0, i])
+                clock[K_MU_MEAN + i], clock[K_MU_STD + i] = pf.moments_of(pf_marg[0, i], mus,
+                                                                          pf_p)
+                if track:
+                    pf.track_prior(pf_marg[0, i], pf_p, pf_marg[1, i])
                 clock[K_MU_STALE + i] = 0.0
+                changed |= 1 << i
             mean = clock[K_MU_MEAN + i]
             sd = clock[K_MU_STD + i]
             out_fz[k, i] = fz[i]
@@ -395,6 +407,16 @@ def run_kernel(
             out_mu_used[k, i] = rls_theta[i]
             out_mu[k, i] = mean
             out_mu_std[k, i] = sd
+        if track:
+            # the road under a wheel is what its track partner found there too: report each
+            # wheel's posterior times the partner's (widened, mixed) posterior
+            for i in range(4):
+                j = TRACK_PARTNER[i]
+                if changed & ((1 << i) | (1 << j)):
+                    clock[K_FUSED_MEAN + i], clock[K_FUSED_STD + i] = pf.fused_moments(
+                        pf_marg[0, i], pf_marg[1, j], mus, pf_p, pf_marg[2, i])
+                out_mu[k, i] = clock[K_FUSED_MEAN + i]
+                out_mu_std[k, i] = clock[K_FUSED_STD + i]
         if cfg[C_FEEDBACK] > 0.0:
             # the friction the filter's tire prior assumes: each wheel's own estimate, or,
             # where that is not identified, the best identified wheel's (the road under the
@@ -613,6 +635,7 @@ class Estimator:
         self.pf_state = pf.new_peak_friction_state(self.pf_p)
         self.pf_last_point = np.zeros((4, 3))
         self.pf_scratch = np.empty(pf.N_BINS)
+        self.pf_marg = np.zeros((3, 4, pf.N_MU))
         self.rls_theta = np.zeros(4)
         self.rls_p = np.full(4, self.tuning.rls_p0)
         self.radius_free = np.zeros((2, 4))  # value, free-rolling time seen
@@ -669,7 +692,7 @@ class Estimator:
             self.x, self.cov, self.p, self.q, self.r_diag, self.gate, self.var_bounds,
             self.ws, self.status, self.u_prev,
             self.rls_theta, self.rls_p, self.radius_free, self.pf_state, self.pf_last_point,
-            self.pf_scratch,
+            self.pf_scratch, self.pf_marg,
             self.pf_p, self.mus, self.cfg, self.clock,
             self.fz, self.fz_jac, self.fz_std, self.jac_cols, self.ltr_grad, self.fy_split,
             self.status_counts,

@@ -82,6 +82,18 @@ Memory and change
     filter, which is the Bayesian change detector: a tire that saturates at a lower level, or
     uses more friction than the estimate, moves the posterior within a few updates.
 
+Along the track
+    The rear wheel on each side runs where the front wheel ran (a wheelbase later): what one
+    of them learnt of the road is evidence for the other. Each wheel's reported mu is its own
+    posterior times its track partner's, widened by ``track_std`` (tires differ a little) and
+    mixed with the flat prior (share ``track_mix``: the partner may be on another surface,
+    e.g. just past a change). A wheel that never nears its limit (a rear axle in a front-
+    limited turn or under front-biased braking) so reports the road its partner probed; a
+    wheel with evidence of its own keeps it, since the mixture never excludes a value. Each
+    wheel's own posterior, and so the evidence, stays its own (no double counting over time).
+    Left and right are not shared: split-mu roads are common. The wheelbase delay is left
+    out (a tenth of a second at speed).
+
 Load sensitivity
     A real tire's peak friction falls with its load (typically 5-10 % per doubling). The
     bins' mu is the road's friction at the wheel's static load (the definition of
@@ -164,9 +176,11 @@ class PF(IntEnum):
     STD_FLOOR = 27
     LOAD_SENSITIVITY = 28
     STIFFNESS_PRIOR_WEIGHT = 29
+    TRACK_STD = 30
+    TRACK_MIX = 31
 
 
-N_PF = 30
+N_PF = 32
 
 
 @dataclass(frozen=True)
@@ -203,6 +217,11 @@ class PeakFrictionTuning:
     std_floor: float = 0.04  # added in quadrature to the reported sigma (shape model limit)
     load_sensitivity: float = -0.05  # relative change of the tire peak mu per unit Fz/Fz0 - 1
     stiffness_prior_weight: float = 1.0  # weight of the stiffness prior in the bin weights
+    # the wheel ahead or behind on the same side runs on the same track: its posterior,
+    # widened by track_std and mixed with the flat prior (share track_mix: the surface or the
+    # tire may differ), is a prior for this wheel's reported friction (track_std < 0: off)
+    track_std: float = 0.05
+    track_mix: float = 0.05
 
     def pack(self) -> np.ndarray:
         p = np.empty(N_PF)
@@ -472,19 +491,56 @@ def peak_friction_update(
 
 
 @njit(cache=True, error_model="numpy")
-def peak_friction_moments(state: np.ndarray, wheel: int, mus: np.ndarray, p: np.ndarray
-                          ) -> tuple[float, float]:
-    """Posterior mean and one-sigma of mu for one wheel (shapes marginalised)."""
+def marginal(state: np.ndarray, wheel: int, out: np.ndarray) -> None:
+    """One wheel's posterior over the mu bins, shapes summed, normalised: ``out[N_MU]``."""
+    total = 0.0
+    for k in range(N_MU):
+        acc = 0.0
+        for s in range(N_SHAPES):
+            acc += state[wheel, G.W, s * N_MU + k]
+        out[k] = acc
+        total += acc
+    for k in range(N_MU):
+        out[k] /= total
+
+
+@njit(cache=True, error_model="numpy")
+def track_prior(marg: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
+    """What wheel A's posterior ``marg`` says of the wheel on A's track, into ``out[N_MU]``.
+
+    The same surface under a tire of the same kind: ``marg`` widened by a normal kernel of
+    ``track_std`` (tires differ a little, wear, load) and mixed with the flat prior (share
+    ``track_mix``: the other wheel may be on another surface, e.g. just past a change).
+    """
+    width = (p[PF.MU_MAX] - p[PF.MU_MIN]) / N_MU
+    sig = p[PF.TRACK_STD] / width
+    reach = int(3.0 * sig) + 1
+    total = 0.0
+    for k in range(N_MU):
+        acc = 0.0
+        for j in range(max(0, k - reach), min(N_MU, k + reach + 1)):
+            d = (k - j) / sig
+            acc += marg[j] * np.exp(-0.5 * d * d)
+        out[k] = acc
+        total += acc
+    mix = p[PF.TRACK_MIX]
+    for k in range(N_MU):
+        out[k] = (1.0 - mix) * out[k] / total + mix / N_MU
+
+
+@njit(cache=True, error_model="numpy")
+def moments_of(weights: np.ndarray, mus: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """Reported mu (median or mean, see ``report_median``) and one-sigma of a posterior over
+    the mu bins (``weights[N_MU]``, any scale)."""
     width = (p[PF.MU_MAX] - p[PF.MU_MIN]) / N_MU
     total = 0.0
     m1 = 0.0
     m2 = 0.0
-    for s in range(N_SHAPES):
-        for k in range(N_MU):
-            w = state[wheel, G.W, s * N_MU + k]
-            total += w
-            m1 += w * mus[k]
-            m2 += w * mus[k] * mus[k]
+    for k in range(N_MU):
+        w = weights[k]
+        total += w
+        m1 += w * mus[k]
+        m2 += w * mus[k] * mus[k]
     mean = m1 / total
     var = m2 / total - mean * mean + width * width / 12.0
     if var < 0.0:
@@ -496,11 +552,27 @@ def peak_friction_moments(state: np.ndarray, wheel: int, mus: np.ndarray, p: np.
         # the median, interpolated within its bin; the sigma stays the posterior's
         acc = 0.0
         for k in range(N_MU):
-            wk = 0.0
-            for s in range(N_SHAPES):
-                wk += state[wheel, G.W, s * N_MU + k]
+            wk = weights[k]
             if acc + wk >= 0.5 * total:
                 frac = (0.5 * total - acc) / wk if wk > 0.0 else 0.5
                 return mus[k] - 0.5 * width + frac * width, np.sqrt(var)
             acc += wk
     return mean, np.sqrt(var)
+
+
+@njit(cache=True, error_model="numpy")
+def fused_moments(own: np.ndarray, prior: np.ndarray, mus: np.ndarray, p: np.ndarray,
+                  scratch: np.ndarray) -> tuple[float, float]:
+    """Moments of ``own * prior`` (a wheel's posterior times its track partner's prior)."""
+    for k in range(N_MU):
+        scratch[k] = own[k] * prior[k]
+    return moments_of(scratch, mus, p)
+
+
+@njit(cache=True, error_model="numpy")
+def peak_friction_moments(state: np.ndarray, wheel: int, mus: np.ndarray, p: np.ndarray
+                          ) -> tuple[float, float]:
+    """Posterior median (or mean) and one-sigma of mu for one wheel (shapes marginalised)."""
+    m = np.empty(N_MU)
+    marginal(state, wheel, m)
+    return moments_of(m, mus, p)
