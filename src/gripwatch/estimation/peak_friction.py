@@ -515,12 +515,14 @@ def track_prior(marg: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
     width = (p[PF.MU_MAX] - p[PF.MU_MIN]) / N_MU
     sig = p[PF.TRACK_STD] / width
     reach = int(3.0 * sig) + 1
+    kernel = np.empty(2 * reach + 1)
+    for d in range(-reach, reach + 1):
+        kernel[d + reach] = np.exp(-0.5 * (d / sig) ** 2)
     total = 0.0
     for k in range(N_MU):
         acc = 0.0
         for j in range(max(0, k - reach), min(N_MU, k + reach + 1)):
-            d = (k - j) / sig
-            acc += marg[j] * np.exp(-0.5 * d * d)
+            acc += marg[j] * kernel[j - k + reach]
         out[k] = acc
         total += acc
     mix = p[PF.TRACK_MIX]
