@@ -10,7 +10,9 @@ import pytest
 
 from gripwatch.wheels import WHEEL_NAMES
 
-REFERENCE_LOGS = "/work/shared/data/reference-logs"
+# the team's shared data beside the repository (as in tests/conftest.py)
+REFERENCE_LOGS = str(Path(__file__).resolve().parents[2].parent / "shared" / "data"
+                     / "reference-logs")
 
 
 def make_estimate(t, utilization=None, fz=None, mu=None, mu_std=None, ltr=None, vx=20.0):

@@ -9,7 +9,8 @@ import pytest
 
 from gripwatch.model.params import load_vehicle
 
-REFERENCE_LOGS = Path("/work/shared/data/reference-logs")
+# the team's shared data beside the repository (as in tests/conftest.py)
+REFERENCE_LOGS = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "reference-logs"
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,8 @@ from gripwatch.estimation import process_model as pm
 from gripwatch.estimation.process_model import N_INPUTS, N_MEAS, N_STATES, P, S, U, Z
 from gripwatch.model.params import load_vehicle
 
-REFERENCE_LOGS = Path("/work/shared/data/reference-logs")
+# the team's shared data beside the repository (as in tests/conftest.py)
+REFERENCE_LOGS = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "reference-logs"
 SENSOR_COLUMNS = ["speed", "yaw_rate", "ax", "ay", "omega_fl", "omega_fr", "omega_rl",
                   "omega_rr", "roll_rate", "pitch_rate"]
 SENSOR_SIGMA = np.array([0.05, 0.005, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.005, 0.005])

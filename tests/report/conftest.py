@@ -11,7 +11,9 @@ import pytest
 from gripwatch.detection.margins import truth_columns
 from gripwatch.wheels import WHEEL_NAMES
 
-BRAKE_LOG = Path("/work/shared/data/reference-logs/brake-mu0.8/log.csv")
+# the team's shared data beside the repository (as in tests/conftest.py)
+BRAKE_LOG = (Path(__file__).resolve().parents[2].parent / "shared" / "data" / "reference-logs"
+             / "brake-mu0.8" / "log.csv")
 
 
 def fake_estimate(log: pd.DataFrame, with_std: bool = True, seed: int = 0) -> pd.DataFrame:
