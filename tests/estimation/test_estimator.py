@@ -13,7 +13,8 @@ from gripwatch.estimation import EstimateResult, Estimator, estimate, estimation
 from gripwatch.io.columns import ESTIMATE_COLUMNS
 from gripwatch.model.params import load_vehicle
 
-REFERENCE_LOGS = Path("/work/shared/data/reference-logs")
+# the team's shared data beside the repository (as in tests/conftest.py)
+REFERENCE_LOGS = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "reference-logs"
 
 
 @pytest.fixture(scope="module")
