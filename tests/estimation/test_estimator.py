@@ -137,3 +137,50 @@ def test_paper_sensors_keep_the_vehicle_files_mass(ramp):
     assert np.allclose(res.frame["mass_std"], 0.08 * vehicle.mass.total)
     for w in ("fl", "fr", "rl", "rr"):
         assert np.isfinite(res.frame[f"utilization_{w}"]).all()
+
+
+def test_lateral_share_follows_the_slip_direction():
+    from gripwatch.estimation import peak_friction as pf
+    from gripwatch.estimation.estimator import SLIP_DIRECTION_FLOOR, _lateral_direction
+
+    p = pf.pack_peak_friction()
+    cx, cy = p[pf.PF.CX0], p[pf.PF.CY0]
+    assert _lateral_direction(0.0, 0.05, p) == pytest.approx(1.0)  # pure cornering
+    assert _lateral_direction(0.0, 0.0, p) == pytest.approx(1.0)  # no slip: no direction
+    assert _lateral_direction(0.0, -0.05, p) == pytest.approx(1.0)  # either turn direction
+    # a spinning inner front wheel (kappa 1.4, alpha 12 deg): the force lies along the slip
+    sx, sy = 1.4 / 2.4, math.tan(math.radians(12.0)) / 2.4
+    ex, ey, e0 = cx * sx, cy * sy, SLIP_DIRECTION_FLOOR
+    share = _lateral_direction(sx, sy, p)
+    assert share == pytest.approx(math.hypot(ey, e0) / math.sqrt(ex**2 + ey**2 + e0**2))
+    assert share < 0.2
+    # a locked wheel: the theoretical slip is large along x
+    assert _lateral_direction(-20.0, 20.0 * math.tan(math.radians(3.0)), p) < 0.05
+
+
+def test_a_spinning_inner_wheel_gets_little_of_its_axles_lateral_force():
+    """Front drive, ramp steer on mu 0.8: the unloaded inner front wheel spins up (kappa >
+    0.2) and carries a small part of its load-proportional share; the split follows it."""
+    import warnings
+    from dataclasses import replace
+
+    from gripwatch.estimation.estimator import EstimatorTuning
+    from gripwatch.model.params import static_wheel_loads
+    from gripwatch.simulation import perturbed_vehicle, simulate
+
+    nominal = load_vehicle()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = simulate("ramp-steer", mu=0.8, vehicle=perturbed_vehicle(nominal), seed=3)
+    late = (log["t"] > 8.0).to_numpy()
+    assert (log["true_kappa_fl"].to_numpy()[late] > 0.2).all()  # the premise: it spins
+    fz0 = static_wheel_loads(nominal)[0]
+
+    def inner_front_error(tuning):
+        est = estimate(log, nominal, tuning=tuning).frame
+        err = est["fy_fl"].to_numpy() - log["true_fy_fl"].to_numpy()
+        return float(np.sqrt(np.mean(err[late] ** 2)) / fz0)
+
+    split = inner_front_error(EstimatorTuning())
+    assert split < 0.08
+    assert inner_front_error(replace(EstimatorTuning(), load_split=False)) > split

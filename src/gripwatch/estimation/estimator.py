@@ -20,9 +20,11 @@ Departures from the paper:
   wheel transmits little longitudinal force (under braking or drive the filter's radius
   state trades off against the very slip to be measured);
 - lateral forces: each axle's estimated total is shared between its two wheels in
-  proportion to their normal forces (``load_split``): the split is not observable
-  (paper-notes.md, "Observability"), and this is what a tire with stiffness and friction per
-  unit load gives on a uniform road;
+  proportion to their normal forces, each weighted by the lateral share of its slip's
+  direction (``load_split``): the split is not observable (paper-notes.md,
+  "Observability"); this is what a tire with stiffness and friction per unit load gives on a
+  uniform road, where a spinning inner wheel (front drive in a hard turn) or a locked one
+  carries little lateral force;
 - the peak friction is beyond the paper (see :mod:`peak_friction`). Its estimate is fed
   back as the friction the filter's tire prior assumes (``P.MU_PRIOR_XX``,
   ``feedback_mu``), a wheel not yet identified taking the best identified wheel's, so that
@@ -131,8 +133,10 @@ class EstimatorTuning:
         force_lag: s, lag of the filtered force behind the slip in a transient; the force
             rate times it is added to the force's one-sigma for the peak-friction update.
         load_split: share each axle's estimated lateral force between its wheels in
-            proportion to their normal forces (the ``fy_XX`` columns, the friction in use
-            and the peak friction use it); False keeps the filter's own split.
+            proportion to their normal forces, each times the lateral share of its slip's
+            direction (a spinning or locked wheel carries little lateral force); the
+            ``fy_XX`` columns, the friction in use and the peak friction use it. False keeps
+            the filter's own split.
         mass_estimation: ``"filter"`` (the estimated mass sets the normal forces' static
             loads and load transfer and the filter's parameter vector: its ``m`` in the
             force balances, its static loads), ``"loads"`` (normal forces only) or
@@ -234,12 +238,41 @@ def _wheel_slip(i, x, cov, steer, p, omega_meas, omega_var, rad, rad_var):
     return sx, sy, max(var_sx, 0.0), max(var_sy, 0.0), vxw
 
 
+SLIP_DIRECTION_FLOOR = 0.02
+"""Stiffness-weighted slip (force per unit load, -) below which a slip's direction is taken
+as lateral: the slip estimates' noise (a few thousandths) must not turn it at will."""
+
+
+@njit(cache=True, error_model="numpy")
+def _lateral_direction(slip_x, slip_y, pf_p):
+    """Share of a tire's force that is lateral, from the direction of its slip: ``|c_y s_y| /
+    |(c_x s_x, c_y s_y)|`` with the peak-friction prior's stiffnesses per unit load.
+
+    Isotropic friction (Pacejka 2012, sec. 3.3, combined slip of the brush model): the force
+    lies along the stiffness-weighted slip, so a spinning or locked wheel carries little
+    lateral force. Both parts are floored by :data:`SLIP_DIRECTION_FLOOR` (a slip too small
+    to have a direction counts as lateral).
+
+    Departure: at the friction limit this is exact for the brush model; in its linear range
+    the brush model's lateral force does not yet depend on the longitudinal slip, and the
+    full brush weight (with the estimated peak friction) was tried: on the project's
+    simulated runs it split the axles worse than this (friction in use within 0.05 in 9 of
+    24 runs against 10, peak friction in band 0.89 of the time against 0.94), as the Magic
+    Formula's combined slip reduces the lateral force with the longitudinal slip from the
+    start.
+    """
+    ex = pf_p[pf.PF.CX0] * slip_x
+    ey = pf_p[pf.PF.CY0] * slip_y
+    e0 = SLIP_DIRECTION_FLOOR
+    return math.sqrt(ey * ey + e0 * e0) / math.sqrt(ex * ex + ey * ey + e0 * e0)
+
+
 @njit(cache=True, error_model="numpy")
 def run_kernel(
     k0, k1, t, z, u, z_valid,
     x, cov, p, q, r_diag, gate, var_bounds, ws, status, u_prev,
     rls_theta, rls_p, radius_free, pf_state, pf_last_point, pf_scratch, pf_marg, pf_p, mus,
-    cfg, clock,
+    cfg, clock, wheel_slip,
     fz, fz_jac, fz_std, jac_cols, ltr_grad, fy_split, status_counts,
     mass_state, mass_p, p_loads, loads_nominal, mass_scratch, nf_pitch,
     out_x, out_std, out_fz, out_fz_std, out_mu_used, out_mu, out_mu_std, out_misc, out_slip,
@@ -252,7 +285,7 @@ def run_kernel(
     ``loads_nominal`` the vehicle file's unsprung mass and static loads (:data:`L_FZ0`),
     ``mass_scratch`` a (4, 4) scratch array, ``nf_pitch[2]`` the normal forces' pitch mode,
     ``pf_marg`` (3, 4, N_MU) each wheel's mu posterior, the prior it gives its track partner
-    and a scratch row.
+    and a scratch row; ``wheel_slip`` (5, 4) a scratch array.
     """
     track = pf_p[pf.PF.TRACK_STD] > 0.0
     max_dt = cfg[C_MAX_DT]
@@ -318,30 +351,9 @@ def run_kernel(
                             cfg[C_STATIC_STD], fz_std)
         ltr, ltr_std = nf.load_transfer_ratio(fz, cov, fz_jac, jac_cols, ltr_grad)
         lam = math.exp(-dt / cfg[C_RLS_TAU]) if dt > 0.0 else 1.0
-        # lateral forces: the axle's total is observed (ay, yaw rate), its split between the
-        # two wheels only through the filter's tire prior (paper-notes.md, "Observability").
-        # With load_split the axle total is shared in proportion to the normal forces: what a
-        # tire model with stiffness and friction per unit load gives on a uniform road.
-        for a in range(2):
-            il = 2 * a
-            ir = il + 1
-            total = x[S.FY_FL + il] + x[S.FY_FL + ir]
-            var_total = (cov[S.FY_FL + il, S.FY_FL + il] + cov[S.FY_FL + ir, S.FY_FL + ir]
-                         + 2.0 * cov[S.FY_FL + il, S.FY_FL + ir])
-            load = fz[il] + fz[ir]
-            for i in (il, ir):
-                if cfg[C_LOAD_SPLIT] > 0.0 and load > 1.0:
-                    share = min(max(fz[i] / load, 0.0), 1.0)
-                    fy_split[0, i] = share * total
-                    fy_split[1, i] = share * share * var_total
-                else:
-                    fy_split[0, i] = x[S.FY_FL + i]
-                    fy_split[1, i] = cov[S.FY_FL + i, S.FY_FL + i]
-        changed = 0  # bit i: wheel i's posterior changed in this step
+        # each wheel's theoretical slips first: the lateral split below uses them
         for i in range(4):
             fx = x[S.FX_FL + i]
-            fy = fy_split[0, i]
-            fres = math.sqrt(fx * fx + fy * fy)
             # free-rolling (effective) radius, by its definition: wheel-centre speed over
             # wheel spin while the wheel transmits little longitudinal force. The filter's
             # radius state is not used for the slip: under braking or drive it trades off
@@ -357,17 +369,56 @@ def run_kernel(
                     radius_free[1, i] = min(radius_free[1, i] + dt, cfg[C_RADIUS_TAU])
                     a = dt / radius_free[1, i]
                     radius_free[0, i] += a * (vxw / om_meas - radius_free[0, i])
+            sx, sy, vsx, vsy, vxw = _wheel_slip(
+                i, x, cov, steer, p, z[k, Z_OMEGA + i], r_diag[Z_OMEGA + i],
+                radius_free[0, i], cfg[C_RADIUS_STD] ** 2)
+            wheel_slip[0, i] = sx
+            wheel_slip[1, i] = sy
+            wheel_slip[2, i] = vsx
+            wheel_slip[3, i] = vsy
+            wheel_slip[4, i] = vxw
+            out_slip[k, i] = sx
+            out_slip[k, 4 + i] = sy
+        # lateral forces: the axle's total is observed (ay, yaw rate), its split between the
+        # two wheels only through the filter's tire prior (paper-notes.md, "Observability").
+        # With load_split the axle total is shared in proportion to each wheel's normal force
+        # times the lateral share of its slip's direction (:func:`_lateral_direction`): what a
+        # tire with stiffness and friction per unit load gives on a uniform road, where a
+        # spinning or locked wheel, its force along its slip, carries little lateral force.
+        for a in range(2):
+            il = 2 * a
+            ir = il + 1
+            total = x[S.FY_FL + il] + x[S.FY_FL + ir]
+            var_total = (cov[S.FY_FL + il, S.FY_FL + il] + cov[S.FY_FL + ir, S.FY_FL + ir]
+                         + 2.0 * cov[S.FY_FL + il, S.FY_FL + ir])
+            w_l = max(fz[il], 0.0) * _lateral_direction(wheel_slip[0, il], wheel_slip[1, il],
+                                                        pf_p)
+            w_r = max(fz[ir], 0.0) * _lateral_direction(wheel_slip[0, ir], wheel_slip[1, ir],
+                                                        pf_p)
+            for i in (il, ir):
+                if cfg[C_LOAD_SPLIT] > 0.0 and w_l + w_r > 1.0:
+                    share = (w_l if i == il else w_r) / (w_l + w_r)
+                    fy_split[0, i] = share * total
+                    fy_split[1, i] = share * share * var_total
+                else:
+                    fy_split[0, i] = x[S.FY_FL + i]
+                    fy_split[1, i] = cov[S.FY_FL + i, S.FY_FL + i]
+        changed = 0  # bit i: wheel i's posterior changed in this step
+        for i in range(4):
+            fx = x[S.FX_FL + i]
+            fy = fy_split[0, i]
+            fres = math.sqrt(fx * fx + fy * fy)
+            sx = wheel_slip[0, i]
+            sy = wheel_slip[1, i]
+            vsx = wheel_slip[2, i]
+            vsy = wheel_slip[3, i]
+            vxw = wheel_slip[4, i]
             # friction in use, eq. (23)-(26): y = |F|, regressor F_N, floored: |F| / F_N is
             # ill-conditioned as F_N -> 0 (a lifting wheel), and F_N < 0 (the linear load
             # transfer past lift-off) would turn the ratio's sign
             fz_reg = max(fz[i], cfg[C_FZ_FLOOR] * p_loads[P.FZ0_FL + i])
             rls_theta[i], rls_p[i] = rls_update(rls_theta[i], rls_p[i], fres, fz_reg, lam,
                                                 cfg[C_RLS_PMAX])
-            sx, sy, vsx, vsy, vxw = _wheel_slip(
-                i, x, cov, steer, p, z[k, Z_OMEGA + i], r_diag[Z_OMEGA + i],
-                radius_free[0, i], cfg[C_RADIUS_STD] ** 2)
-            out_slip[k, i] = sx
-            out_slip[k, 4 + i] = sy
             # the road's peak friction
             if tk - clock[K_PF_LAST + i] >= period - 1e-9:
                 elapsed = tk - clock[K_PF_LAST + i]
@@ -636,6 +687,7 @@ class Estimator:
         self.pf_last_point = np.zeros((4, 3))
         self.pf_scratch = np.empty(pf.N_BINS)
         self.pf_marg = np.zeros((3, 4, pf.N_MU))
+        self.wheel_slip = np.zeros((5, 4))  # s_x, s_y, their variances, wheel speed
         self.rls_theta = np.zeros(4)
         self.rls_p = np.full(4, self.tuning.rls_p0)
         self.radius_free = np.zeros((2, 4))  # value, free-rolling time seen
@@ -693,7 +745,7 @@ class Estimator:
             self.ws, self.status, self.u_prev,
             self.rls_theta, self.rls_p, self.radius_free, self.pf_state, self.pf_last_point,
             self.pf_scratch, self.pf_marg,
-            self.pf_p, self.mus, self.cfg, self.clock,
+            self.pf_p, self.mus, self.cfg, self.clock, self.wheel_slip,
             self.fz, self.fz_jac, self.fz_std, self.jac_cols, self.ltr_grad, self.fy_split,
             self.status_counts,
             self.mass_state, self.mass_p, self.p_loads, self.loads_nominal, self.mass_scratch,
