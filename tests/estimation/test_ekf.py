@@ -200,7 +200,9 @@ def test_static_car_stays_static(params, tuning):
     tail = xs[500:]
     assert np.abs(tail[:, S.VX]).max() < 0.05
     assert np.abs(tail[:, S.VY]).max() < 0.05
-    assert np.abs(tail[:, S.ROLL]).max() < 1e-3
+    # the roll angle follows the integrated roll-rate gyro (its noise: a slow random walk),
+    # held by the roll model only loosely (q_roll_rate_with_gyro): within 0.1 deg
+    assert np.abs(tail[:, S.ROLL]).max() < 2e-3
     assert np.abs(tail[:, S.PITCH]).max() < 1e-3
     fz0 = params[P.FZ0_FL]
     # Zero horizontal forces within the noise the wheel-speed sensors leave (5 % of the

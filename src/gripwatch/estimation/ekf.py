@@ -665,7 +665,8 @@ class FilterTuning:
     initial standard deviations, ``var_max`` largest standard deviations, ``r`` measurement
     standard deviations per :class:`Z` row (sensor rows; prior rows add to prior_sigma).
     ``q_omega_no_drive_torque`` replaces ``q['omega']`` when drive torques are not inputs
-    (paper sensor set): the unknown torque then becomes process noise. ``var_min_fraction``
+    (paper sensor set): the unknown torque then becomes process noise;
+    ``q_roll_rate_with_gyro`` replaces ``q['roll_rate']`` when the roll rate is measured. ``var_min_fraction``
     sets each variance's floor as a share of its ceiling. Gates are chi-square values of one
     normalised innovation squared: sensors, wheel speeds, tire priors (down-weighting).
 
@@ -685,6 +686,10 @@ class FilterTuning:
         "bias_pitch_rate": 1e-12,
     })
     q_omega_no_drive_torque: float = 400.0
+    # With a roll-rate gyro its integral holds the roll angle better than the roll model,
+    # whose equilibrium is off by the error of the mass, CG height and roll stiffness (5 %
+    # mass: 5 % of the roll angle, 0.4 deg at 0.7 g); the model keeps only a slow pull.
+    q_roll_rate_with_gyro: float = 0.3
     p0: dict = field(default_factory=lambda: {
         "vx": 0.5, "vy": 0.3, "yaw_rate": 0.02,
         "heave": 0.01, "heave_rate": 0.05, "pitch": 0.01, "pitch_rate": 0.05,
@@ -707,13 +712,22 @@ class FilterTuning:
     gate_prior: float = 9.0      # 3 sigma: beyond it the prior is down-weighted
     gate_wheel_speed: float = 400.0  # 20 sigma: a locking wheel outruns the model, not a fault
 
-    def q_vector(self, sensors: str = "standard", drive_torque_known: bool | None = None):
-        """(N,) process-noise densities."""
+    def q_vector(self, sensors: str = "standard", drive_torque_known: bool | None = None,
+                 roll_rate_measured: bool | None = None):
+        """(N,) process-noise densities.
+
+        ``drive_torque_known`` and ``roll_rate_measured`` default to what the sensor set
+        has (``"standard"``: both, where the log has them).
+        """
         q = _group(self.q)
         if drive_torque_known is None:
             drive_torque_known = sensors == "standard"
+        if roll_rate_measured is None:
+            roll_rate_measured = sensors == "standard"
         if not drive_torque_known:
             q[S.OMEGA_FL:S.OMEGA_RR + 1] = self.q_omega_no_drive_torque
+        if roll_rate_measured:
+            q[S.ROLL_RATE] = self.q_roll_rate_with_gyro
         return q
 
     def r_vector(self) -> np.ndarray:

@@ -673,7 +673,8 @@ class Estimator:
         self.u_mask = ekf.input_mask(sensors, self.columns_present)
         drive_known = bool(self.u_mask[pm.U.DRIVE_TORQUE_FL:pm.U.DRIVE_TORQUE_RR + 1].all())
         self.p = pm.pack_params(self.vehicle, ft)
-        self.q = ft.q_vector(sensors, drive_torque_known=drive_known)
+        self.q = ft.q_vector(sensors, drive_torque_known=drive_known,
+                             roll_rate_measured=bool(self.z_valid[pm.Z.ROLL_RATE]))
         self.r_diag = ft.r_vector()
         self.gate = ft.gate_vector()
         self.var_bounds = ft.var_bounds()
