@@ -151,9 +151,10 @@ def reference_logs() -> str:
     return "\n".join(lines)
 
 
-def detection(maneuvers=(("ramp-steer", 0.3), ("ramp-steer", 0.8), ("lane-change", 0.8),
-                         ("lane-change", 1.0), ("j-turn", 1.0), ("sine-dwell", 0.8),
-                         ("brake", 0.8), ("benign", 0.8))) -> str:
+def detection(maneuvers=(("ramp-steer", 0.3), ("ramp-steer", 0.5), ("ramp-steer", 0.8),
+                         ("lane-change", 0.5), ("lane-change", 0.8), ("lane-change", 1.0),
+                         ("j-turn", 1.0), ("sine-dwell", 0.8), ("brake", 0.8),
+                         ("benign", 0.8))) -> str:
     nominal = load_vehicle()
     truth_car = perturbed_vehicle(nominal)
     loads = static_wheel_loads(nominal)

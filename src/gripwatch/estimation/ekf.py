@@ -28,6 +28,16 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
   pulling.
 - Dropouts: a NaN in ``z`` skips that measurement.
 
+Speed (benchmarks/run.py; about 9 us per 100 Hz sample here, 3.6 predict + 4.9 update). The
+update's scalar rows are applied to P four at a time (``_apply_pending``: their Joseph terms
+held as (K, T, b) and each later row's ``P h'`` corrected for the pending ones), one pass
+over P per group; the last group forms only the upper triangle, then mirrored. That pass is
+now compute-bound (about 190 ns per row of 38 x 38 here). Measured and dropped: loops over a
+triangle with a start index not known to be >= 0 (numba's negative-index test stops their
+vectorisation: slower), a compile-time-constant N in the prediction's row combinations and
+an upper-triangle second pass (both no faster), six rows per pass (no faster per row), and
+BLAS (one GEMM over all rows plus the corrections: no faster at this size).
+
 All kernels work in place on preallocated arrays (:func:`make_workspace`) and allocate nothing
 per step. ``predict_numpy`` / ``update_numpy`` do the same arithmetic with dense numpy
 operations and the model evaluated as plain Python (no numba), for the benchmark.
@@ -666,9 +676,10 @@ class FilterTuning:
     standard deviations per :class:`Z` row (sensor rows; prior rows add to prior_sigma).
     ``q_omega_no_drive_torque`` replaces ``q['omega']`` when drive torques are not inputs
     (paper sensor set): the unknown torque then becomes process noise;
-    ``q_roll_rate_with_gyro`` replaces ``q['roll_rate']`` when the roll rate is measured. ``var_min_fraction``
-    sets each variance's floor as a share of its ceiling. Gates are chi-square values of one
-    normalised innovation squared: sensors, wheel speeds, tire priors (down-weighting).
+    ``q_roll_rate_with_gyro`` replaces ``q['roll_rate']`` when the roll rate is measured.
+    ``var_min_fraction`` sets each variance's floor as a share of its ceiling. Gates are
+    chi-square values of one normalised innovation squared: sensors, wheel speeds, tire
+    priors (down-weighting).
 
     The defaults were tuned on the project's simulated logs (five maneuvers at friction 0.3,
     0.6 and 1.0, a perturbed car, one noise seed) and checked on a second seed; the sensor

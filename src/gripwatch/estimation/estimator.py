@@ -446,7 +446,7 @@ def run_kernel(
                 clock[K_MU_MEAN + i], clock[K_MU_STD + i] = pf.moments_of(pf_marg[0, i], mus,
                                                                           pf_p)
                 if track:
-                    pf.track_prior(pf_marg[0, i], pf_p, pf_marg[1, i])
+                    pf.track_prior(pf_marg[0, i], pf_p, pf_marg[1, i], pf_scratch)
                 clock[K_MU_STALE + i] = 0.0
                 changed |= 1 << i
             mean = clock[K_MU_MEAN + i]

@@ -505,17 +505,19 @@ def marginal(state: np.ndarray, wheel: int, out: np.ndarray) -> None:
 
 
 @njit(cache=True, error_model="numpy")
-def track_prior(marg: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
+def track_prior(marg: np.ndarray, p: np.ndarray, out: np.ndarray, scratch: np.ndarray
+                ) -> None:
     """What wheel A's posterior ``marg`` says of the wheel on A's track, into ``out[N_MU]``.
 
     The same surface under a tire of the same kind: ``marg`` widened by a normal kernel of
     ``track_std`` (tires differ a little, wear, load) and mixed with the flat prior (share
     ``track_mix``: the other wheel may be on another surface, e.g. just past a change).
+    ``scratch``: at least ``2 N_MU + 1`` floats (the kernel's weights).
     """
     width = (p[PF.MU_MAX] - p[PF.MU_MIN]) / N_MU
     sig = p[PF.TRACK_STD] / width
-    reach = int(3.0 * sig) + 1
-    kernel = np.empty(2 * reach + 1)
+    reach = min(int(3.0 * sig) + 1, N_MU)
+    kernel = scratch
     for d in range(-reach, reach + 1):
         kernel[d + reach] = np.exp(-0.5 * (d / sig) ** 2)
     total = 0.0
