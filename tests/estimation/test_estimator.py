@@ -184,3 +184,25 @@ def test_a_spinning_inner_wheel_gets_little_of_its_axles_lateral_force():
     split = inner_front_error(EstimatorTuning())
     assert split < 0.08
     assert inner_front_error(replace(EstimatorTuning(), load_split=False)) > split
+
+
+def test_a_wheel_that_lifts_and_spins_does_not_teach_the_rolling_radius():
+    """Lane change on mu 1.0: the front right wheel lifts, spins up under drive torque
+    (kappa > 1) and lands. Its free-rolling radius must not be learnt from that spin, or
+    every later slip carries the offset (it did: -2.5 % for seconds)."""
+    import warnings
+
+    from gripwatch.simulation import perturbed_vehicle, simulate
+
+    nominal = load_vehicle()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = simulate("lane-change", mu=1.0, vehicle=perturbed_vehicle(nominal), seed=1)
+    kappa = log["true_kappa_fr"].to_numpy()
+    assert kappa.max() > 0.5 and (log["true_fz_fr"].to_numpy() <= 0).any()  # the premise
+    est = estimate(log, nominal).frame
+    t = log["t"].to_numpy()
+    after = (t > 5.0) & (t < 7.0)  # landed, rolling again
+    true_sx = kappa / (1.0 + kappa)
+    offset = np.mean(est["slip_x_fr"].to_numpy()[after] - true_sx[after])
+    assert abs(offset) < 0.01

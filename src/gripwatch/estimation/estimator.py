@@ -17,8 +17,10 @@ Departures from the paper:
   ``(vx - r y_i, vy + r x_i)`` rotated into the wheel frame by the steer angle for the front
   wheels (paper-notes.md, eq. 18-19), the measured wheel speed where there is a sample (else
   the filter's), and the wheel's free-rolling radius: ``v_wheel / omega`` averaged while the
-  wheel transmits little longitudinal force (under braking or drive the filter's radius
-  state trades off against the very slip to be measured);
+  wheel transmits little longitudinal force, is on the ground (a fifth of its static load)
+  and rolls (spin within 5 % of the ground speed): under braking or drive the filter's
+  radius state trades off against the very slip to be measured, and a lifted wheel spinning
+  free would teach a radius far too small;
 - lateral forces: each axle's estimated total is shared between its two wheels in
   proportion to their normal forces, each weighted by the lateral share of its slip's
   direction (``load_split``): the split is not observable (paper-notes.md,
@@ -361,10 +363,14 @@ def run_kernel(
             if radius_free[0, i] <= 0.0:
                 radius_free[0, i] = x[S.RADIUS_FL + i]
             om_meas = z[k, Z_OMEGA + i]
-            if (dt > 0.0 and abs(fx) < cfg[C_FREE_ROLL] * fz[i] and not math.isnan(om_meas)
-                    and om_meas > 1.0):
+            # on the ground (half its static load at least: a wheel near lift-off carries no
+            # force because it carries no load, and may spin free) and rolling with it (the
+            # spin within 5 % of the ground speed at the radius so far)
+            loaded = fz[i] > 0.2 * p_loads[P.FZ0_FL + i]
+            if (dt > 0.0 and loaded and abs(fx) < cfg[C_FREE_ROLL] * fz[i]
+                    and not math.isnan(om_meas) and om_meas > 1.0):
                 vxw, _ = _wheel_velocity(i, x, steer, p)
-                if vxw > min_speed:
+                if vxw > min_speed and abs(om_meas * radius_free[0, i] / vxw - 1.0) < 0.05:
                     # running mean over the free-rolling time so far, then a low pass
                     radius_free[1, i] = min(radius_free[1, i] + dt, cfg[C_RADIUS_TAU])
                     a = dt / radius_free[1, i]
