@@ -202,3 +202,10 @@ def test_a_wheel_with_its_own_evidence_keeps_it_against_its_partner(rng):
     mean, _ = pf.fused_moments(_marginal(rear), prior, rear.mus, rear.p, np.empty(pf.N_MU))
     assert abs(mean - rear.moments()[0]) < 0.05
     assert abs(mean - 0.9) < 0.1
+
+
+def test_the_fast_exponential_matches_numpy():
+    a = np.concatenate([np.linspace(-700.0, 0.0, 20001), -np.logspace(-12, 0, 200), [0.0]])
+    got = np.array([pf._exp_nonpositive(v) for v in a])
+    np.testing.assert_allclose(got, np.exp(a), rtol=2e-14, atol=0.0)
+    assert pf._exp_nonpositive(-1e4) == pytest.approx(np.exp(-700.0), rel=1e-12)  # floored

@@ -114,6 +114,7 @@ filter (see :mod:`estimator` for how the slips are formed).
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from enum import IntEnum
 
@@ -307,6 +308,29 @@ def theoretical_slip(vx_wheel: float, vy_wheel: float, omega: float, radius: flo
     return kappa / den, tan_alpha / den
 
 
+_LOG2E = 1.4426950408889634
+_LN2_HI = 0.6931471803691238  # ln 2 split in two (Cody-Waite): r below is exact
+_LN2_LO = 1.9082149292705877e-10
+
+
+@njit(cache=True, error_model="numpy", inline="always", fastmath={"contract"})
+def _exp_nonpositive(a: float) -> float:
+    """exp(a) for a <= 0, to 1e-14 relative (exp(-700) for a below -700).
+
+    Written here because numba's ``np.exp`` is a scalar libm call (vectorised exp needs
+    Intel's SVML runtime): this one is plain arithmetic, so the posterior's normalisation
+    loop vectorises, five times faster. a = n ln 2 + r with |r| <= ln 2 / 2, exp(r) by its
+    Taylor series to r^11 (remainder below 1e-15), times 2^n set in the exponent bits.
+    """
+    a = max(a, -700.0)
+    n = math.floor(a * _LOG2E + 0.5)
+    r = a - n * _LN2_HI - n * _LN2_LO
+    e = 1.0 + r * (1.0 + r * (1.0 / 2 + r * (1.0 / 6 + r * (1.0 / 24 + r * (
+        1.0 / 120 + r * (1.0 / 720 + r * (1.0 / 5040 + r * (1.0 / 40320 + r * (
+            1.0 / 362880 + r * (1.0 / 3628800 + r * (1.0 / 39916800)))))))))))
+    return e * np.int64((np.int64(n) + 1023) << 52).view(np.float64)
+
+
 @njit(cache=True, error_model="numpy")
 def _diffuse(state: np.ndarray, wheel: int, p: np.ndarray, elapsed: float,
              scratch: np.ndarray) -> None:
@@ -480,11 +504,11 @@ def peak_friction_update(
     for b in range(N_BINS):
         if scratch[b] > mx:
             mx = scratch[b]
+    for b in range(N_BINS):  # a loop of its own: it vectorises
+        state[wheel, G.W, b] *= _exp_nonpositive(scratch[b] - mx)
     total = 0.0
     for b in range(N_BINS):
-        w = state[wheel, G.W, b] * np.exp(scratch[b] - mx)
-        state[wheel, G.W, b] = w
-        total += w
+        total += state[wheel, G.W, b]
     for b in range(N_BINS):
         state[wheel, G.W, b] = max(state[wheel, G.W, b] / total, 1e-300)
     return True
