@@ -434,8 +434,9 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
         if not prior_row:
             nis += d2
             n_used += 1
+        inv_total = 1.0 / total
         for c in range(n):
-            kg[c] = b[c] / total
+            kg[c] = b[c] * inv_total
         for c in range(n):
             x[c] += kg[c] * nu
         # Joseph form for a scalar row h with gain K (b = P h', total = h P h' + r):
