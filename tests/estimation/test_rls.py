@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from gripwatch.estimation.rls import rls_run, rls_update, rls_update_wheels
 
@@ -51,8 +52,9 @@ def test_wheels_kernel_matches_scalar(rng):
     phi = rng.uniform(2000, 5000, 4)
     expected = [rls_update(0.1, 1e-5, y[i], phi[i], 0.97, 1.0) for i in range(4)]
     rls_update_wheels(theta, p, y, phi, 0.97, 1.0)
-    for i in range(4):
-        assert theta[i] == expected[i][0] and p[i] == expected[i][1]
+    for i in range(4):  # to rounding (the compiler may fuse multiply-adds differently)
+        assert theta[i] == pytest.approx(expected[i][0], rel=1e-13)
+        assert p[i] == pytest.approx(expected[i][1], rel=1e-13)
 
 
 # ----------------------------------------------------------------------------------------

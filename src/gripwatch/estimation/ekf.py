@@ -152,7 +152,7 @@ def rejection_counts(ws) -> np.ndarray:
 # numba kernels
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _sparse_row_combination(a, src, dst, i, diag, dt, iwork):
     """dst[i] = (1 + dt a[i, i]) src[i] + dt sum_{j in pattern(i)} a[i, j] src[j].
 
@@ -197,7 +197,7 @@ def _sparse_row_combination(a, src, dst, i, diag, dt, iwork):
         kk += 1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def predict(x, P, u, p, q, dt, var_bounds, ws):
     """Time update in place: x += f(x, u) dt (eq. 14); P = F P F' + diag(q) dt, F = I + A dt.
 
@@ -239,7 +239,7 @@ def predict(x, P, u, p, q, dt, var_bounds, ws):
     _clamp_state(x, p)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _mirror_upper(P):
     """Lower triangle := upper triangle."""
     for i in range(N_STATES):
@@ -247,7 +247,7 @@ def _mirror_upper(P):
             P[j, i] = P[i, j]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _condition(P, var_bounds):
     """Symmetrise and keep the diagonal within bounds without breaking positive definiteness."""
     n = P.shape[0]
@@ -259,7 +259,7 @@ def _condition(P, var_bounds):
     _bound_diagonal(P, var_bounds)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _bound_diagonal(P, var_bounds):
     """Diagonal within [var_min, var_max]: a too-large variance scales its row and column."""
     n = P.shape[0]
@@ -281,7 +281,7 @@ def _bound_diagonal(P, var_bounds):
                 P[i, i] = var_bounds[0, i]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _clamp_state(x, p):
     r0 = p[34]
     for i in range(4):
@@ -292,7 +292,7 @@ def _clamp_state(x, p):
             x[k] = 1.1 * r0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _wheel_speed_holds_fx(i, x, status):
     """Whether wheel i's longitudinal force needs no tire prior this update.
 
@@ -338,7 +338,7 @@ def _apply_pending(P, vecs, pending, upper_only):
                 P[i, c] += ki * vecs[_V_T + j, c] - bi * vecs[_V_K + j, c]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
     """Measurement update in place, one scalar at a time, Joseph form (eq. 10-11, not 12).
 
@@ -800,7 +800,7 @@ def initial_state(first_sample, vehicle, tuning: FilterTuning | None = None,
     return x, tuning.p0_matrix()
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def run_filter(x0, P0, t, u_seq, z_seq, z_valid, p, q, r_diag, gate, var_bounds, ws):
     """Filter a whole log: predict to each sample time, then update with its measurements.
 

@@ -199,7 +199,7 @@ class EstimatorTuning:
 # the kernel
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _wheel_velocity(i, x, steer, p):
     """Wheel-centre velocity in the wheel's own frame (eq. 18-19 with the track width)."""
     xi = p[6 + i]
@@ -213,7 +213,7 @@ def _wheel_velocity(i, x, steer, p):
     return ub, vb
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _wheel_slip(i, x, cov, steer, p, omega_meas, omega_var, rad, rad_var):
     """Theoretical slips of wheel i (eq. 18-21 corrected) and their variances.
 
@@ -245,7 +245,7 @@ SLIP_DIRECTION_FLOOR = 0.02
 as lateral: the slip estimates' noise (a few thousandths) must not turn it at will."""
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _lateral_direction(slip_x, slip_y, pf_p):
     """Share of a tire's force that is lateral, from the direction of its slip: ``|c_y s_y| /
     |(c_x s_x, c_y s_y)|`` with the peak-friction prior's stiffnesses per unit load.
@@ -269,7 +269,7 @@ def _lateral_direction(slip_x, slip_y, pf_p):
     return math.sqrt(ey * ey + e0 * e0) / math.sqrt(ex * ex + ey * ey + e0 * e0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def run_kernel(
     k0, k1, t, z, u, z_valid,
     x, cov, p, q, r_diag, gate, var_bounds, ws, status, u_prev,

@@ -385,7 +385,7 @@ _OM, _RAD, _FX, _FXD, _FY, _FYD = 9, 13, 17, 21, 25, 29
 _BR, _BAX, _BAY, _BP, _BT = 33, 34, 35, 36, 37
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _suspension_force(i, x, p):
     """Suspension force deviation on the body at corner i (up +), eq. (4) corrected."""
     xi = p[6 + i]
@@ -395,7 +395,7 @@ def _suspension_force(i, x, p):
     return -p[18 + i] * zi - p[22 + i] * zdi
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _suspension_force_grad(i, p, out6):
     """d F_s,i / d(heave, heave_rate, pitch, pitch_rate, roll, roll_rate)."""
     xi = p[6 + i]
@@ -413,14 +413,14 @@ def _suspension_force_grad(i, p, out6):
 _SUSP_STATES = np.array([_ZS, _ZSD, _TH, _THD, _PH, _PHD], dtype=np.int64)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def normal_force_model(x, p, out):
     """Wheel loads of the filter's model, eq. (17) corrected: Fz0_i + F_s,i (N), into out[4]."""
     for i in range(4):
         out[i] = p[26 + i] + _suspension_force(i, x, p)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _grip(i, x, c, s, p, grad):
     """Rolling weight gamma of wheel i (1 turning, 0 locked) and d gamma / d(vx, vy, r, omega, R).
 
@@ -442,7 +442,7 @@ def _grip(i, x, c, s, p, grad):
     return gamma
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def f(x, u, p):
     """Continuous process model dx/dt = f(x, u), eq. (1)-(7) and (9) corrected (see module doc)."""
     xdot = np.empty(x.shape[0])
@@ -450,7 +450,7 @@ def f(x, u, p):
     return xdot
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def f_into(x, u, p, xdot):
     m = p[0]
     mb = p[1]
@@ -534,7 +534,7 @@ def f_into(x, u, p, xdot):
         xdot[k] = -x[k] / tau_b
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def jacobian(x, u, p):
     """A = df/dx (eq. 15), dense N x N."""
     a = np.zeros((x.shape[0], x.shape[0]))
@@ -542,7 +542,7 @@ def jacobian(x, u, p):
     return a
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def jacobian_into(x, u, p, a):
     """Write df/dx into the dense array ``a`` (zeroed here)."""
     n = x.shape[0]
@@ -552,7 +552,7 @@ def jacobian_into(x, u, p, a):
     jacobian_fill(x, u, p, a)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def jacobian_fill(x, u, p, a):
     """Add df/dx into ``a`` whose structural non-zeros are zero on entry (others untouched)."""
     m = p[0]
@@ -643,7 +643,7 @@ def jacobian_fill(x, u, p, a):
 # Measurement model
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def prior_fz(i, x, p):
     """Normal force used by the tire priors, with its floor; returns (Fz, active)."""
     fz = p[26 + i] + _suspension_force(i, x, p)
@@ -653,7 +653,7 @@ def prior_fz(i, x, p):
     return fz, True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def prior_sigma(i, prior_force, x, p, longitudinal=False):
     """Standard deviation (N) of wheel i's tire prior.
 
@@ -693,7 +693,7 @@ def prior_sigma(i, prior_force, x, p, longitudinal=False):
     return math.sqrt(var)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def measurement_row(k, x, u, p, idx, val):
     """Predicted measurement k and its sparse Jacobian row.
 
@@ -893,7 +893,7 @@ def measurement_row(k, x, u, p, idx, val):
     return h, nnz
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def prior_force(k, x, u, p):
     """The tire prior's force for pseudo-measurement k (10..17): F_i - residual."""
     idx = np.empty(16, dtype=np.int64)
@@ -905,7 +905,7 @@ def prior_force(k, x, u, p):
     return x[_FX + i] - h
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def measurement_function(x, u, p):
     """All N_MEAS predicted measurements h(x, u) (priors as residuals)."""
     out = np.empty(18)
@@ -916,7 +916,7 @@ def measurement_function(x, u, p):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def measurement_jacobian(x, u, p):
     """H = dh/dx (eq. 16), dense N_MEAS x N."""
     hm = np.zeros((18, x.shape[0]))

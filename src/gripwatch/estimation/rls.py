@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def rls_update(theta: float, p: float, y: float, phi: float, forgetting: float,
                p_max: float) -> tuple[float, float]:
     """One step of eq. (24)-(26) for a scalar parameter; returns (theta, P)."""
@@ -47,7 +47,7 @@ def rls_update(theta: float, p: float, y: float, phi: float, forgetting: float,
     return theta_new, p_new
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def rls_update_wheels(theta: np.ndarray, p: np.ndarray, y: np.ndarray, phi: np.ndarray,
                       forgetting: float, p_max: float) -> None:
     """Eq. (24)-(26) for each wheel, in place on ``theta[4]`` and ``p[4]``."""
@@ -55,7 +55,7 @@ def rls_update_wheels(theta: np.ndarray, p: np.ndarray, y: np.ndarray, phi: np.n
         theta[i], p[i] = rls_update(theta[i], p[i], y[i], phi[i], forgetting, p_max)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def rls_run(y: np.ndarray, phi: np.ndarray, theta0: float, p0: float, forgetting: float,
             p_max: float) -> np.ndarray:
     """Run the recursion over a whole sequence; the parameter after each sample."""
@@ -138,7 +138,7 @@ def pack_mass_params(nominal_mass: float, wheel_inertia: float, drag0: float, *,
     return mp
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def mass_reset(ms: np.ndarray, mp: np.ndarray) -> None:
     """The prior: nominal mass and drag, their variances, no filtered history."""
     for j in range(N_MASS_STATE):
@@ -150,7 +150,7 @@ def mass_reset(ms: np.ndarray, mp: np.ndarray) -> None:
     ms[ME_WARM] = -1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def mass_update(ms: np.ndarray, mp: np.ndarray, t: float, omega: np.ndarray,
                 drive: np.ndarray, brake: np.ndarray, radius: np.ndarray, steer: float,
                 fy_front: float, ax: float, vx: float) -> bool:
@@ -253,7 +253,7 @@ def mass_update(ms: np.ndarray, mp: np.ndarray, t: float, omega: np.ndarray,
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def mass_std(ms: np.ndarray, mp: np.ndarray) -> float:
     """One-sigma of the mass estimate: the RLS's, with the floor of the torques' scale error.
 
