@@ -279,7 +279,8 @@ def run_kernel(
     mass_state, mass_p, p_loads, loads_nominal, mass_scratch, nf_pitch,
     out_x, out_std, out_fz, out_fz_std, out_mu_used, out_mu, out_mu_std, out_misc, out_slip,
 ):
-    """Run samples ``k0 .. k1-1`` (inputs and outputs indexed the same way), in place.
+    """Run samples ``k0 .. k1-1`` in place (inputs indexed [sample, quantity], outputs
+    [quantity, sample]).
 
     The filter state (``x``, ``cov``, workspaces), the friction estimators' states and
     ``clock`` carry over between calls, so running a log in pieces gives the same result.
@@ -383,8 +384,8 @@ def run_kernel(
             wheel_slip[2, i] = vsx
             wheel_slip[3, i] = vsy
             wheel_slip[4, i] = vxw
-            out_slip[k, i] = sx
-            out_slip[k, 4 + i] = sy
+            out_slip[i, k] = sx
+            out_slip[4 + i, k] = sy
         # lateral forces: the axle's total is observed (ay, yaw rate), its split between the
         # two wheels only through the filter's tire prior (paper-notes.md, "Observability").
         # With load_split the axle total is shared in proportion to each wheel's normal force
@@ -457,13 +458,13 @@ def run_kernel(
                 changed |= 1 << i
             mean = clock[K_MU_MEAN + i]
             sd = clock[K_MU_STD + i]
-            out_fz[k, i] = fz[i]
+            out_fz[i, k] = fz[i]
             # the mass's share: F and F_N share it, so the friction's evidence leaves it out
-            out_fz_std[k, i] = math.sqrt(fz_std[i] ** 2
+            out_fz_std[i, k] = math.sqrt(fz_std[i] ** 2
                                          + (mass_rel * p_loads[P.FZ0_FL + i]) ** 2)
-            out_mu_used[k, i] = rls_theta[i]
-            out_mu[k, i] = mean
-            out_mu_std[k, i] = sd
+            out_mu_used[i, k] = rls_theta[i]
+            out_mu[i, k] = mean
+            out_mu_std[i, k] = sd
         if track:
             # the road under a wheel is what its track partner found there too: report each
             # wheel's posterior times the partner's (widened, mixed) posterior
@@ -472,8 +473,8 @@ def run_kernel(
                 if changed & ((1 << i) | (1 << j)):
                     clock[K_FUSED_MEAN + i], clock[K_FUSED_STD + i] = pf.fused_moments(
                         pf_marg[0, i], pf_marg[1, j], mus, pf_p, pf_marg[2, i])
-                out_mu[k, i] = clock[K_FUSED_MEAN + i]
-                out_mu_std[k, i] = clock[K_FUSED_STD + i]
+                out_mu[i, k] = clock[K_FUSED_MEAN + i]
+                out_mu_std[i, k] = clock[K_FUSED_STD + i]
         if cfg[C_FEEDBACK] > 0.0:
             # the friction the filter's tire prior assumes: each wheel's own estimate, or,
             # where that is not identified, the best identified wheel's (the road under the
@@ -481,37 +482,37 @@ def run_kernel(
             # the sideslip, which the prior shapes)
             best = -1
             for i in range(4):
-                if out_mu_std[k, i] < pf_p[pf.PF.IDENTIFIED_STD] and (
-                        best < 0 or out_mu_std[k, i] < out_mu_std[k, best]):
+                if out_mu_std[i, k] < pf_p[pf.PF.IDENTIFIED_STD] and (
+                        best < 0 or out_mu_std[i, k] < out_mu_std[best, k]):
                     best = i
             for i in range(4):
-                value = out_mu[k, i]
+                value = out_mu[i, k]
                 if (cfg[C_FEEDBACK] > 1.0 and best >= 0
-                        and out_mu_std[k, i] >= pf_p[pf.PF.IDENTIFIED_STD]):
-                    value = out_mu[k, best]
+                        and out_mu_std[i, k] >= pf_p[pf.PF.IDENTIFIED_STD]):
+                    value = out_mu[best, k]
                 p[P.MU_PRIOR_FL + i] = max(value, 0.1)
         for j in range(N_STATES):
-            out_x[k, j] = x[j]
-            out_std[k, j] = math.sqrt(max(cov[j, j], 0.0))
+            out_x[j, k] = x[j]
+            out_std[j, k] = math.sqrt(max(cov[j, j], 0.0))
         for i in range(4):
-            out_x[k, S.FY_FL + i] = fy_split[0, i]
-            out_std[k, S.FY_FL + i] = math.sqrt(max(fy_split[1, i], 0.0))
+            out_x[S.FY_FL + i, k] = fy_split[0, i]
+            out_std[S.FY_FL + i, k] = math.sqrt(max(fy_split[1, i], 0.0))
         vx = x[S.VX]
         vy = x[S.VY]
         v2 = vx * vx + vy * vy
-        out_misc[k, M_LTR] = ltr
-        out_misc[k, M_LTR_STD] = ltr_std
-        out_misc[k, M_SIDESLIP] = math.atan2(vy, vx)
+        out_misc[M_LTR, k] = ltr
+        out_misc[M_LTR_STD, k] = ltr_std
+        out_misc[M_SIDESLIP, k] = math.atan2(vy, vx)
         if v2 > 1e-6:
             var_b = (vx * vx * cov[S.VY, S.VY] + vy * vy * cov[S.VX, S.VX]
                      - 2.0 * vx * vy * cov[S.VX, S.VY]) / (v2 * v2)
         else:
             var_b = 0.0
-        out_misc[k, M_SIDESLIP_STD] = math.sqrt(max(var_b, 0.0))
-        out_misc[k, M_NIS] = nis
-        out_misc[k, M_NUSED] = n_used
-        out_misc[k, M_MASS] = mass_state[rls.ME_M]
-        out_misc[k, M_MASS_STD] = mass_sd
+        out_misc[M_SIDESLIP_STD, k] = math.sqrt(max(var_b, 0.0))
+        out_misc[M_NIS, k] = nis
+        out_misc[M_NUSED, k] = n_used
+        out_misc[M_MASS, k] = mass_state[rls.ME_M]
+        out_misc[M_MASS_STD, k] = mass_sd
 
 
 # ----------------------------------------------------------------------------------------
@@ -558,62 +559,64 @@ class _Outputs:
     """Preallocated per-sample outputs of the kernel."""
 
     def __init__(self, n: int):
-        self.x = np.empty((n, N_STATES))
-        self.std = np.empty((n, N_STATES))
-        self.fz = np.empty((n, 4))
-        self.fz_std = np.empty((n, 4))
-        self.mu_used = np.empty((n, 4))
-        self.mu = np.empty((n, 4))
-        self.mu_std = np.empty((n, 4))
-        self.misc = np.empty((n, N_MISC))
-        self.slip = np.empty((n, 8))
+        # quantity by sample (each quantity's samples contiguous: a column of the estimate
+        # log without a strided copy)
+        self.x = np.empty((N_STATES, n))
+        self.std = np.empty((N_STATES, n))
+        self.fz = np.empty((4, n))
+        self.fz_std = np.empty((4, n))
+        self.mu_used = np.empty((4, n))
+        self.mu = np.empty((4, n))
+        self.mu_std = np.empty((4, n))
+        self.misc = np.empty((N_MISC, n))
+        self.slip = np.empty((8, n))
 
     def columns(self, t: np.ndarray, identified_std: float) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {"t": t}
         for name, idx in _STATE_COLUMNS:
-            out[name] = self.x[:, idx]
-            out[name + "_std"] = self.std[:, idx]
+            out[name] = self.x[idx]
+            out[name + "_std"] = self.std[idx]
         for group, base in (("omega", S.OMEGA_FL), ("radius", S.RADIUS_FL), ("fx", S.FX_FL),
                             ("fy", S.FY_FL)):
             for i, w in enumerate(WHEEL_NAMES):
-                out[f"{group}_{w}"] = self.x[:, base + i]
-                out[f"{group}_{w}_std"] = self.std[:, base + i]
+                out[f"{group}_{w}"] = self.x[base + i]
+                out[f"{group}_{w}_std"] = self.std[base + i]
         for i, w in enumerate(WHEEL_NAMES):
-            out[f"fz_{w}"] = self.fz[:, i]
-            out[f"fz_{w}_std"] = self.fz_std[:, i]
+            out[f"fz_{w}"] = self.fz[i]
+            out[f"fz_{w}_std"] = self.fz_std[i]
         for i, w in enumerate(WHEEL_NAMES):
-            out[f"mu_{w}"] = self.mu[:, i]
-            out[f"mu_{w}_std"] = self.mu_std[:, i]
-        out["sideslip"] = self.misc[:, M_SIDESLIP]
-        out["sideslip_std"] = self.misc[:, M_SIDESLIP_STD]
+            out[f"mu_{w}"] = self.mu[i]
+            out[f"mu_{w}_std"] = self.mu_std[i]
+        out["sideslip"] = self.misc[M_SIDESLIP]
+        out["sideslip_std"] = self.misc[M_SIDESLIP_STD]
         for i, w in enumerate(WHEEL_NAMES):
-            out[f"mu_used_{w}"] = self.mu_used[:, i]
+            out[f"mu_used_{w}"] = self.mu_used[i]
         for i, w in enumerate(WHEEL_NAMES):
-            out[f"utilization_{w}"] = _utilization(self.mu_used[:, i], self.mu[:, i])
-        out["ltr"] = self.misc[:, M_LTR]
-        out["ltr_std"] = self.misc[:, M_LTR_STD]
+            out[f"utilization_{w}"] = _utilization(self.mu_used[i], self.mu[i])
+        out["ltr"] = self.misc[M_LTR]
+        out["ltr_std"] = self.misc[M_LTR_STD]
         for i, w in enumerate(WHEEL_NAMES):
-            out[f"mu_identified_{w}"] = self.mu_std[:, i] < identified_std
+            out[f"mu_identified_{w}"] = self.mu_std[i] < identified_std
         for i, w in enumerate(WHEEL_NAMES):
-            out[f"slip_x_{w}"] = self.slip[:, i]
-            out[f"slip_y_{w}"] = self.slip[:, 4 + i]
-        out["nis"] = self.misc[:, M_NIS]
-        out["n_measurements"] = self.misc[:, M_NUSED].astype(np.int64)
-        out["mass"] = self.misc[:, M_MASS]
-        out["mass_std"] = self.misc[:, M_MASS_STD]
+            out[f"slip_x_{w}"] = self.slip[i]
+            out[f"slip_y_{w}"] = self.slip[4 + i]
+        out["nis"] = self.misc[M_NIS]
+        out["n_measurements"] = self.misc[M_NUSED].astype(np.int64)
+        out["mass"] = self.misc[M_MASS]
+        out["mass_std"] = self.misc[M_MASS_STD]
         return out
 
     def row(self, k: int, t: float, identified_std: float) -> dict[str, Any]:
         """Row ``k`` as a dict of Python scalars, same names and order as :meth:`columns`."""
-        x = self.x[k].tolist()
-        sd = self.std[k].tolist()
-        fz = self.fz[k].tolist()
-        fz_sd = self.fz_std[k].tolist()
-        mu = self.mu[k].tolist()
-        mu_sd = self.mu_std[k].tolist()
-        used = self.mu_used[k].tolist()
-        misc = self.misc[k].tolist()
-        slip = self.slip[k].tolist()
+        x = self.x[:, k].tolist()
+        sd = self.std[:, k].tolist()
+        fz = self.fz[:, k].tolist()
+        fz_sd = self.fz_std[:, k].tolist()
+        mu = self.mu[:, k].tolist()
+        mu_sd = self.mu_std[:, k].tolist()
+        used = self.mu_used[:, k].tolist()
+        misc = self.misc[:, k].tolist()
+        slip = self.slip[:, k].tolist()
         out: dict[str, Any] = {"t": t}
         for name, idx in _STATE_COLUMNS:
             out[name] = x[idx]
@@ -868,10 +871,12 @@ def estimate(log, vehicle=None, sensors: str = "standard",
     else:
         t_kernel = 0.0
     cols = out.columns(t, est.tuning.peak.identified_std)
-    result = pd.DataFrame(cols)
+    # the columns are fresh arrays of this call: wrap them, do not consolidate them into
+    # one block (a copy of the whole log: a second per hour of 100 Hz log)
+    result = pd.DataFrame(cols, copy=False)
     info = est.info()
-    nis = out.misc[:, M_NIS]
-    used = out.misc[:, M_NUSED]
+    nis = out.misc[M_NIS]
+    used = out.misc[M_NUSED]
     total_used = float(used.sum())
     info["nis_mean_per_measurement"] = float(nis.sum() / total_used) if total_used else math.nan
     info["nis_median_per_sample"] = float(np.median(nis / np.maximum(used, 1))) if n else math.nan
