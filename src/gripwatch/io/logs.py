@@ -681,7 +681,10 @@ def write_table(df: pd.DataFrame | SensorLog, path: str | os.PathLike) -> Path:
     table = pa.Table.from_pandas(frame.set_axis(names, axis=1), preserve_index=False)
     with atomic_output(path) as tmp:
         if suffix in PARQUET_SUFFIXES:
-            pq.write_table(table, tmp)
+            # dictionary encoding only where values repeat (flags, counts, text): on float
+            # signals it never pays, and trying it triples the writing time
+            coded = [f.name for f in table.schema if not pa.types.is_floating(f.type)]
+            pq.write_table(table, tmp, use_dictionary=coded)
         else:
             with open(tmp, "w", newline="", encoding="utf-8") as fh:
                 csv.writer(fh, lineterminator="\n").writerow(names)
