@@ -277,7 +277,7 @@ def run_kernel(
     cfg, clock, wheel_slip,
     fz, fz_jac, fz_std, jac_cols, ltr_grad, fy_split, status_counts,
     mass_state, mass_p, p_loads, loads_nominal, mass_scratch, nf_pitch,
-    out_x, out_std, out_fz, out_fz_std, out_mu_used, out_mu, out_mu_std, out_misc, out_slip,
+    out_x, out_var, out_fz, out_fz_std, out_mu_used, out_mu, out_mu_std, out_misc, out_slip,
 ):
     """Run samples ``k0 .. k1-1`` in place (inputs indexed [sample, quantity], outputs
     [quantity, sample]).
@@ -493,10 +493,10 @@ def run_kernel(
                 p[P.MU_PRIOR_FL + i] = max(value, 0.1)
         for j in range(N_STATES):
             out_x[j, k] = x[j]
-            out_std[j, k] = math.sqrt(max(cov[j, j], 0.0))
+            out_var[j, k] = max(cov[j, j], 0.0)
         for i in range(4):
             out_x[S.FY_FL + i, k] = fy_split[0, i]
-            out_std[S.FY_FL + i, k] = math.sqrt(max(fy_split[1, i], 0.0))
+            out_var[S.FY_FL + i, k] = max(fy_split[1, i], 0.0)
         vx = x[S.VX]
         vy = x[S.VY]
         v2 = vx * vx + vy * vy
@@ -562,7 +562,7 @@ class _Outputs:
         # quantity by sample (each quantity's samples contiguous: a column of the estimate
         # log without a strided copy)
         self.x = np.empty((N_STATES, n))
-        self.std = np.empty((N_STATES, n))
+        self.var = np.empty((N_STATES, n))  # the states' variances (their sqrt: once, here)
         self.fz = np.empty((4, n))
         self.fz_std = np.empty((4, n))
         self.mu_used = np.empty((4, n))
@@ -575,12 +575,12 @@ class _Outputs:
         out: dict[str, np.ndarray] = {"t": t}
         for name, idx in _STATE_COLUMNS:
             out[name] = self.x[idx]
-            out[name + "_std"] = self.std[idx]
+            out[name + "_std"] = np.sqrt(self.var[idx])
         for group, base in (("omega", S.OMEGA_FL), ("radius", S.RADIUS_FL), ("fx", S.FX_FL),
                             ("fy", S.FY_FL)):
             for i, w in enumerate(WHEEL_NAMES):
                 out[f"{group}_{w}"] = self.x[base + i]
-                out[f"{group}_{w}_std"] = self.std[base + i]
+                out[f"{group}_{w}_std"] = np.sqrt(self.var[base + i])
         for i, w in enumerate(WHEEL_NAMES):
             out[f"fz_{w}"] = self.fz[i]
             out[f"fz_{w}_std"] = self.fz_std[i]
@@ -609,7 +609,7 @@ class _Outputs:
     def row(self, k: int, t: float, identified_std: float) -> dict[str, Any]:
         """Row ``k`` as a dict of Python scalars, same names and order as :meth:`columns`."""
         x = self.x[:, k].tolist()
-        sd = self.std[:, k].tolist()
+        sd = np.sqrt(self.var[:, k]).tolist()
         fz = self.fz[:, k].tolist()
         fz_sd = self.fz_std[:, k].tolist()
         mu = self.mu[:, k].tolist()
@@ -760,7 +760,7 @@ class Estimator:
             self.status_counts,
             self.mass_state, self.mass_p, self.p_loads, self.loads_nominal, self.mass_scratch,
             self.nf_pitch,
-            out.x, out.std, out.fz, out.fz_std, out.mu_used, out.mu, out.mu_std, out.misc,
+            out.x, out.var, out.fz, out.fz_std, out.mu_used, out.mu, out.mu_std, out.misc,
             out.slip,
         )
         self.samples += k1 - k0
