@@ -97,10 +97,13 @@ def run_demo(out: str | Path = "demo-output", quiet: bool = False) -> str:
         write_events(events, folder / "events.jsonl")
         write_json(metrics, folder / "metrics.json")
         figures = make_figures(log, est, events, thresholds, truth)
-        save_figures(figures, folder / "figures")
+        saved = save_figures(figures, folder / "figures", formats=("png", "svg"))
+        # the report embeds the PNGs just written (rendering the figures once more would
+        # cost a third of the demo's time)
+        pngs = {name: paths[0].read_bytes() for name, paths in saved.items()}
         write_report(log, est, events, folder / "report.html", metrics=metrics,
                      title=f"gripwatch demo: {run.name}", vehicle_name=nominal.name,
-                     thresholds=thresholds, true_events=truth, scores=scores, figures=figures)
+                     thresholds=thresholds, true_events=truth, scores=scores, figures=pngs)
         import matplotlib.pyplot as plt
 
         for fig in figures.values():

@@ -263,8 +263,9 @@ def render_report(log_frame, estimate_frame, events: Sequence, metrics: Mapping 
     parts.append("<h2>Figures</h2>")
     for name, fig in figures.items():
         caption = _FIGURE_CAPTIONS.get(name, name)
+        png = bytes(fig) if isinstance(fig, (bytes, bytearray)) else figure_png_bytes(fig)
         parts.append(f'<figure id="fig-{html.escape(name)}">'
-                     f"{_img(figure_png_bytes(fig), name)}"
+                     f"{_img(png, name)}"
                      f"<figcaption>{html.escape(caption)}</figcaption></figure>")
     parts.append("</body></html>")
     return "\n".join(parts)
@@ -290,8 +291,9 @@ def write_report(log_frame, estimate_frame, events: Sequence, out_path: str | Pa
     ``estimate_frame``: the estimate log; ``events``: detector events; ``metrics``: nested
     dicts of estimation metrics given by the caller, shown as tables; ``true_events`` (e.g.
     :func:`gripwatch.detection.detector.true_events` of a simulated log) adds the true events
-    and, unless ``scores`` is given, their scores; ``figures``: name -> Figure to use instead
-    of :func:`gripwatch.report.figures.make_figures`.
+    and, unless ``scores`` is given, their scores; ``figures``: name -> Figure (or the PNG
+    bytes of one already rendered) to use instead of
+    :func:`gripwatch.report.figures.make_figures`.
     """
     from gripwatch.io import atomic_output
 
