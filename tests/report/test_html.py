@@ -39,3 +39,13 @@ def test_report_without_truth_or_events(tmp_path, brake_log, brake_estimate_no_s
     text = out.read_text(encoding="utf-8")
     assert "No events." in text and "Event scores" not in text
     assert not re.search(r"https?://", text)
+
+
+def test_report_embeds_png_bytes_given_instead_of_figures(tmp_path, brake_log, brake_estimate):
+    import base64
+
+    png = b"\x89PNG\r\n\x1a\n" + bytes(range(256)) * 4  # any bytes: embedded as they are
+    out = write_report(brake_log, brake_estimate, [], tmp_path / "r.html",
+                       figures={"friction": png})
+    srcs = re.findall(r'src="data:image/png;base64,([^"]*)"', out.read_text(encoding="utf-8"))
+    assert srcs == [base64.b64encode(png).decode("ascii")]
