@@ -365,3 +365,30 @@ def test_sensor_mask_and_inputs():
     assert ekf.input_mask("standard", ["steer", "drive_torque_fl"])[U.DRIVE_TORQUE_FL]
     with pytest.raises(ValueError):
         ekf.sensor_mask("lidar", [])
+
+
+def test_longitudinal_prior_only_where_the_wheel_speed_leaves_the_force_open(params, tuning):
+    """With its speed measured a rolling wheel's Fx follows from eq. (7): no Fx prior; a
+    wheel near lock (R omega < vx / 2) gets it, and so does one whose speed is missing."""
+    z_valid = np.ones(N_MEAS, dtype=bool)
+    u = np.zeros(N_INPUTS)
+
+    def statuses(omega_fl, z_omega_fl):
+        x = driving_state(params)
+        x[S.OMEGA_FL] = omega_fl
+        z = pm.measurement_function(x, u, params)
+        z[Z.OMEGA_FL] = z_omega_fl
+        status = np.zeros(N_MEAS, dtype=np.int64)
+        P0 = tuning.p0_matrix()
+        ekf.update(x, P0, z, z_valid, u, params, tuning.r_vector(), tuning.gate_vector(),
+                   tuning.var_bounds(), ekf.make_workspace(), status)  # update 0: front axle
+        return status
+
+    rolling = driving_state(params)[S.OMEGA_FL]
+    s = statuses(rolling, rolling)
+    assert s[Z.FX_PRIOR_FL] == ekf.STATUS_SKIPPED and s[Z.FX_PRIOR_FR] == ekf.STATUS_SKIPPED
+    assert s[Z.FY_PRIOR_FL] != ekf.STATUS_SKIPPED  # the lateral prior stays
+    s = statuses(0.0, 0.0)  # locked
+    assert s[Z.FX_PRIOR_FL] != ekf.STATUS_SKIPPED and s[Z.FX_PRIOR_FR] == ekf.STATUS_SKIPPED
+    s = statuses(rolling, np.nan)  # dropout
+    assert s[Z.FX_PRIOR_FL] != ekf.STATUS_SKIPPED
