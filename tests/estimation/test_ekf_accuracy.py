@@ -25,7 +25,7 @@ def rmse(a, b):
     return float(np.sqrt(np.mean((np.asarray(a) - np.asarray(b)) ** 2)))
 
 
-@pytest.mark.parametrize("maneuver", ["lane-change", "brake", "sine-dwell"])
+@pytest.mark.parametrize("maneuver", ["lane-change", "brake", "sine-dwell", "ramp-steer"])
 def test_standard_set_meets_the_targets_on_a_perturbed_car(maneuver):
     nominal = load_vehicle()
     truth = simulation.perturbed_vehicle(nominal)
@@ -54,3 +54,18 @@ def test_standard_set_meets_the_targets_on_a_perturbed_car(maneuver):
         est = xs[:, S.FY_FL + first] + xs[:, S.FY_FL + first + 1]
         true = df[f"true_fy_{WHEEL_NAMES[first]}"] + df[f"true_fy_{WHEEL_NAMES[first + 1]}"]
         assert rmse(est, true) <= 0.05 * (fz0[first] + fz0[first + 1])
+
+
+def test_roll_follows_the_gyro_not_the_mismatched_roll_model():
+    """Ramp steer on mu 0.8 into a long 0.7 g turn: the truth car's 5 % extra mass puts the
+    roll model's equilibrium 0.4 deg low; with a roll-rate gyro the roll angle must stay
+    with the gyro's integral (q_roll_rate_with_gyro)."""
+    from gripwatch.estimation import estimate
+
+    nominal = load_vehicle()
+    truth = simulation.perturbed_vehicle(nominal)
+    df = simulation.simulate("ramp-steer", mu=0.8, vehicle=truth, seed=1)
+    est = estimate(df, nominal).frame
+    turn = df["t"].to_numpy() > 5.0
+    err = np.degrees(est["roll"].to_numpy() - df["true_roll"].to_numpy())[turn]
+    assert np.sqrt(np.mean(err ** 2)) <= 0.3
