@@ -28,7 +28,7 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
   pulling.
 - Dropouts: a NaN in ``z`` skips that measurement.
 
-Speed (benchmarks/run.py; about 9 us per 100 Hz sample here, 3.6 predict + 4.9 update). The
+Speed (benchmarks/run.py; about 8.6 us per 100 Hz sample here, 3.6 predict + 4.8 update). The
 update's scalar rows are applied to P four at a time (``_apply_pending``: their Joseph terms
 held as (K, T, b) and each later row's ``P h'`` corrected for the pending ones), one pass
 over P per group; the last group forms only the upper triangle, then mirrored. That pass is
@@ -248,18 +248,6 @@ def _mirror_upper(P):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
-def _condition(P, var_bounds):
-    """Symmetrise and keep the diagonal within bounds without breaking positive definiteness."""
-    n = P.shape[0]
-    for i in range(n):
-        for j in range(i + 1, n):
-            v = 0.5 * (P[i, j] + P[j, i])
-            P[i, j] = v
-            P[j, i] = v
-    _bound_diagonal(P, var_bounds)
-
-
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _bound_diagonal(P, var_bounds):
     """Diagonal within [var_min, var_max]: a too-large variance scales its row and column."""
     n = P.shape[0]
@@ -443,7 +431,7 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
         # (I - K h) P (I - K h)' + K r K' = P - K b' - b K' + total K K'
         #                                 = P + K (total K - b)' - b K'
         # held as (K, T = total K - b, b) and applied to P four rows at a time (one pass over
-        # P per four rows: the pass, not the arithmetic, is what costs)
+        # P per four rows instead of four passes)
         for c in range(n):
             vecs[_V_K + pending, c] = kg[c]
             vecs[_V_T + pending, c] = total * kg[c] - b[c]
