@@ -12,7 +12,9 @@ Departures from the paper:
 
 - the RLS forgetting factor is ``lambda = exp(-dt / rls_time_constant)`` per sample, so its
   memory is a time, whatever the sample rate (the paper's lambda is per sample); the forces
-  it is fed are already filtered, so its default memory is short (0.05 s);
+  it is fed are already filtered, so its default memory is short (0.02 s, lambda 0.61 at
+  100 Hz: with 0.05 s it lagged a brake step enough to miss 0.05 RMSE in 3 more of the 24
+  validation runs);
 - the slips of eq. (18)-(21) are computed with each wheel's own velocity,
   ``(vx - r y_i, vy + r x_i)`` rotated into the wheel frame by the steer angle for the front
   wheels (paper-notes.md, eq. 18-19), the measured wheel speed where there is a sample (else
@@ -157,7 +159,7 @@ class EstimatorTuning:
     filter: ekf.FilterTuning = field(default_factory=ekf.FilterTuning)
     peak: pf.PeakFrictionTuning = field(default_factory=pf.PeakFrictionTuning)
     max_dt: float = 0.01
-    rls_time_constant: float = 0.05
+    rls_time_constant: float = 0.02
     rls_p0: float = 1e-6
     rls_p_max: float = 1e-4
     transfer_rel_std: float = nf.TRANSFER_REL_STD
