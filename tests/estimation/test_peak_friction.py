@@ -36,16 +36,33 @@ def tire(mu, slip, stiffness=20.0):
 
 
 def test_shape_slopes_match_finite_differences():
-    for bw in pf.SHAPE_BRUSH_WEIGHTS:
+    for s in range(pf.N_SHAPES):
+        kinks = (0.5, 3.0, pf.SHAPES[s, 3])
         for x in np.linspace(0.05, 4.0, 40):
-            if abs(x - 0.5) < 1e-3 or abs(x - 3.0) < 1e-3:
+            if min(abs(x - k) for k in kinks) < 1e-3:
                 continue
-            g, dg = pf.shape(x, bw)
-            num = (pf.shape(x + 1e-6, bw)[0] - pf.shape(x - 1e-6, bw)[0]) / 2e-6
+            g, dg = pf.shape(x, s)
+            num = (pf.shape(x + 1e-6, s)[0] - pf.shape(x - 1e-6, s)[0]) / 2e-6
             assert dg == pytest.approx(num, abs=1e-6)
             assert 0.0 <= g <= 1.0
-        assert pf.shape(1e-6, bw)[1] == pytest.approx(1.0, abs=1e-5)  # linear at first
-        assert pf.shape(50.0, bw)[0] > 0.99 - 0.01 * (1 - bw)  # saturates at mu
+        assert pf.shape(1e-6, s)[1] == pytest.approx(1.0, abs=1e-5)  # linear at first
+        assert pf.shape(50.0, s)[0] > 0.99  # saturates at mu
+
+
+@pytest.mark.parametrize("c, e", [(1.35, 0.0), (1.48, -0.35), (1.89, 0.46)])
+def test_magic_formula_shapes_peak_at_one(c, e):
+    s = [k for k in range(pf.N_SHAPES) if pf.SHAPES[k, 1] == c and pf.SHAPES[k, 2] == e][0]
+    x_peak = pf.SHAPES[s, 3]
+    xs = np.linspace(0.01, 3 * x_peak, 3000)
+    phi = xs / c
+    magic = np.sin(c * np.arctan(phi - e * (phi - np.arctan(phi))))
+    assert xs[np.argmax(magic)] == pytest.approx(x_peak, rel=2e-3)
+    assert magic.max() == pytest.approx(1.0, abs=1e-6)  # sampled near the peak
+    below = xs < x_peak
+    assert np.allclose([pf.shape(x, s)[0] for x in xs[below]], magic[below], atol=1e-12)
+    assert pf.shape(1.5 * x_peak, s) == (1.0, 0.0)  # flat past the peak (fall-off allowed)
+    with pytest.raises(ValueError, match="1 < C < 2"):
+        pf.magic_formula_peak(2.5, 0.0)
 
 
 def test_theoretical_slip_definitions():

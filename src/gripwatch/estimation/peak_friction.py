@@ -16,16 +16,24 @@ Measurement model (per wheel, normalised by the normal force)::
 with the theoretical slips ``s_x = kappa / (1 + kappa)``, ``s_y = tan(alpha) / (1 + kappa)``
 (the theoretical slip of Pacejka 2012, ch. 3), ``c_x, c_y`` the slip stiffnesses per unit
 load (1/-),
-and ``g`` a normalised saturation shape. Two textbook shapes bracket real tires and both
-are carried as hypotheses (the posterior weighs them per wheel):
+and ``g`` a normalised saturation shape. The shape of the road's tire is unknown, so
+several are carried as hypotheses (rows of :data:`SHAPES`; the posterior weighs them per
+wheel):
 
 - brush model, parabolic pressure: ``g_b(x) = 1 - (1 - x/3)^3 = x - x^2/3 + x^3/27`` for
   ``x < 3``, else 1 (Pacejka 2012, sec. 3.3, ``theta sigma = x / 3`` with
   ``theta = C / (3 mu Fz)``; combined slip as in Svendenius & Gafvert 2003); it bends early;
 - Dugoff's model: ``g_d(x) = x`` for ``x <= 1/2``, else ``1 - 1/(4 x)`` (Dugoff, Fancher,
   Segel 1970, with the speed-dependent friction reduction left out); linear to half the
-  friction, then saturating slowly;
-- and their average.
+  friction, then saturating slowly; carried as its average with the brush;
+- three Magic-Formula *shapes* ``sin(C atan(phi - E (phi - atan phi)))``, ``phi = x / C``
+  (Pacejka 2012, eq. 4.6; unit slope at the origin, flat past the peak), with shape factors
+  ``(C, E)`` spanning those of the real tire files in ``shared/data/tir`` (lateral
+  ``PCY1``/``PEY1`` of the Sedan Pac2002, MF 6.1 and MF 5.2 files: 1.35/0.0, 1.48/-0.35,
+  1.89/0.46). These are generic shapes, not the simulator's tire: every real file keeps
+  67-74 % of the linear force at 85 % of its friction, where the brush keeps 60 % and
+  Dugoff 51 %, so with the textbook shapes alone a tire near its limit read as a
+  higher mu.
 
 The simulator's Magic Formula is never used: its coefficients are unknown to an estimator.
 
@@ -124,9 +132,32 @@ from numba import njit
 N_MU = 40
 """Number of mu bins of the grid."""
 
-SHAPE_BRUSH_WEIGHTS = np.array([1.0, 0.5, 0.0])
-"""Shape hypotheses: weight of the brush shape g_b (the rest is Dugoff's g_d)."""
-N_SHAPES = 3
+def magic_formula_peak(c: float, e: float) -> float:
+    """Normalised slip ``x`` (linear force over peak force) of the peak of
+    ``sin(C atan(phi - E (phi - atan phi)))``, ``phi = x / C``: where ``C atan(.) = pi/2``."""
+    if not (1.0 < c < 2.0) or not e < 1.0:
+        raise ValueError(f"the Magic Formula shape needs 1 < C < 2 and E < 1, got C={c}, E={e}")
+    target = math.tan(math.pi / (2.0 * c))
+    lo, hi = 0.0, 1e3  # phi - E (phi - atan phi) rises monotonically in phi for E < 1
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid - e * (mid - math.atan(mid)) < target:
+            lo = mid
+        else:
+            hi = mid
+    return c * 0.5 * (lo + hi)
+
+
+SHAPES = np.array([(bw, c, e, magic_formula_peak(c, e) if bw < 0 else 0.0)
+                   for bw, c, e in ((0.5, 0.0, 0.0), (-1.0, 1.35, 0.0), (-1.0, 1.48, -0.35),
+                                    (-1.0, 1.89, 0.46))])
+"""Shape hypotheses, one row each: ``(brush_weight, C, E, x_peak)``. ``brush_weight >= 0``:
+that blend of the brush shape g_b and Dugoff's g_d; ``< 0``: the Magic Formula shape of shape
+factor C and curvature E, ``x_peak`` its peak's normalised slip. The three Magic Formula rows
+are the lateral C and E (PCY1, PEY1) of real tires' property files in ``shared/data/tir``:
+``Sedan_Pac02Tire`` (1.35, -0.01) and ``mf_185_80R14`` (1.47, 0.00), ``MagicFormula61``
+(1.48, -0.35), ``MagicFormula52`` (1.89, 0.46)."""
+N_SHAPES = SHAPES.shape[0]
 N_BINS = N_MU * N_SHAPES
 
 
@@ -231,6 +262,9 @@ class PeakFrictionTuning:
         return p
 
 
+
+
+
 def pack_peak_friction(tuning: PeakFrictionTuning | None = None) -> np.ndarray:
     """The packed parameter vector (index map :class:`PF`)."""
     return (tuning or PeakFrictionTuning()).pack()
@@ -267,8 +301,25 @@ def new_peak_friction_state(p: np.ndarray, n_wheels: int = 4) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def shape(x: float, brush_weight: float) -> tuple[float, float]:
-    """Normalised force ``g(x)`` and its slope ``g'(x)`` for a brush/Dugoff blend."""
+def shape(x: float, s: int) -> tuple[float, float]:
+    """Normalised force ``g(x)`` and its slope ``g'(x)`` of shape hypothesis ``s``
+    (a row of :data:`SHAPES`)."""
+    brush_weight = SHAPES[s, 0]
+    if brush_weight < 0.0:
+        # sin(C atan(phi - E (phi - atan phi))), phi = x / C (Pacejka 2012, eq. 4.6 with
+        # BCD the stiffness, so that x is the linear force over the peak), flat past the
+        # peak like the brush (the fall-off is the caller's allowance)
+        c = SHAPES[s, 1]
+        if x >= SHAPES[s, 3]:
+            return 1.0, 0.0
+        e = SHAPES[s, 2]
+        phi = x / c
+        at = math.atan(phi)
+        psi = phi - e * (phi - at)
+        th = c * math.atan(psi)
+        phi2 = phi * phi
+        dpsi = 1.0 - e * phi2 / (1.0 + phi2)
+        return math.sin(th), math.cos(th) * dpsi / (1.0 + psi * psi)
     # Brush, parabolic pressure (Pacejka 2012, sec. 3.3): 1 - (1 - theta sigma)^3, theta sigma = x/3
     if x < 3.0:
         gb = x - x * x / 3.0 + x * x * x / 27.0
@@ -436,7 +487,6 @@ def peak_friction_update(
     last_point[1] = slip_x
     last_point[2] = slip_y
     for s in range(N_SHAPES):
-        bw = SHAPE_BRUSH_WEIGHTS[s]
         for k in range(N_MU):
             b = s * N_MU + k
             mu = mus[k] * load_factor
@@ -448,7 +498,7 @@ def peak_friction_update(
             if e < 1e-9:
                 e = 1e-9
             x = e / mu
-            g, dg = shape(x, bw)
+            g, dg = shape(x, s)
             h = mu * g
             # d h / d c: dh/de = g'(x); de/dcx = cx sx^2 / e
             hx = dg * cx * sx2 / e
