@@ -186,6 +186,88 @@ def test_a_spinning_inner_wheel_gets_little_of_its_axles_lateral_force():
     assert inner_front_error(replace(EstimatorTuning(), load_split=False)) > split
 
 
+def _brush(c, f, a):
+    q = 1.0 - c * a / (3.0 * f)
+    return f * (1.0 - q**3) if q > 0 else f
+
+
+def _bisect(fun, lo, hi, value):
+    """x in [lo, hi] with fun(x) = value, fun rising."""
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if fun(mid) < value else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def test_brush_axle_share_limits_and_balance():
+    from gripwatch.estimation.estimator import _brush_axle_share
+
+    c_l, c_r, f_l, f_r = 3.0e4, 6.0e4, 1500.0, 5000.0
+    # a tiny force: shared by stiffness
+    assert _brush_axle_share(10.0, c_l, c_r, f_l, f_r, 0.0) == pytest.approx(1 / 3, rel=1e-3)
+    # at or past the sum of the sliding forces: by sliding force
+    assert _brush_axle_share(6500.0, c_l, c_r, f_l, f_r, 0.0) == pytest.approx(1500 / 6500)
+    assert _brush_axle_share(-9000.0, c_l, c_r, f_l, f_r, 0.0) == pytest.approx(1500 / 6500)
+    # in between, a slip angle too small for the total: both tires at one slip angle,
+    # their forces summing to the total
+    for total in (1000.0, 3000.0, 5000.0, 6400.0):
+        share = _brush_axle_share(total, c_l, c_r, f_l, f_r, 0.0)
+        a = _bisect(lambda x: _brush(c_r, f_r, x), 0.0, 3.0 * f_r / c_r, (1 - share) * total)
+        assert _brush(c_l, f_l, a) == pytest.approx(share * total, rel=1e-6)
+        assert 1500 / 6500 < share < 1 / 3 + 1e-9  # the light tire saturates first
+        # a slip angle below the common one changes nothing
+        assert _brush_axle_share(total, c_l, c_r, f_l, f_r, 0.5 * a) == share
+    assert _brush_axle_share(-3000.0, c_l, c_r, f_l, f_r, 0.0) == pytest.approx(
+        _brush_axle_share(3000.0, c_l, c_r, f_l, f_r, 0.0))
+    # a slip angle that would give more than the total: the road offers less; at that slip
+    # the curves scaled to the lower friction give the total, shared as they give it
+    for total, slip in ((1000.0, 0.3), (3000.0, 0.05), (3000.0, 0.1), (2000.0, 0.04)):
+        share = _brush_axle_share(total, c_l, c_r, f_l, f_r, slip)
+
+        def curves(k, slip=slip):
+            return _brush(c_l, k * f_l, slip) + _brush(c_r, k * f_r, slip)
+
+        k = _bisect(curves, total / (f_l + f_r), 1.0, total)
+        assert share == pytest.approx(_brush(c_l, k * f_l, slip) / total, rel=1e-6)
+    # far past both sliding slips: by sliding force whatever the total
+    assert _brush_axle_share(1000.0, c_l, c_r, f_l, f_r, 0.3) == pytest.approx(1500 / 6500)
+
+
+@pytest.mark.parametrize("mu", [0.5, 1.0])
+def test_the_inner_tires_friction_in_use_in_a_steady_turn(mu):
+    """Step steer, 2.4 deg of slip: on mu 1.0 the light inner tires use 0.77 of the friction
+    and the outer 0.50 (cornering stiffness per unit load falls with load); on mu 0.5 both
+    are near their limit and use about the same. Shared by normal force alone, the inner
+    tires read 0.56 on mu 1.0 (RMSE 0.20-0.23); with the brush split 0.06-0.08 (the outer
+    tires' friction, at 0.5 of the road's, is not identified: read 0.8, it moves the split
+    towards the limit's)."""
+    import warnings
+    from dataclasses import replace
+
+    from gripwatch.estimation.estimator import EstimatorTuning
+    from gripwatch.simulation import perturbed_vehicle, simulate
+
+    nominal = load_vehicle()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = simulate("step-steer", mu=mu, vehicle=perturbed_vehicle(nominal), seed=1)
+    late = (log["t"] > 2.0).to_numpy()
+
+    def inner_error(tuning):
+        est = estimate(log, nominal, tuning=tuning).frame
+        errors = []
+        for w in ("fl", "rl"):
+            used = np.hypot(log[f"true_fx_{w}"], log[f"true_fy_{w}"]) / log[f"true_fz_{w}"]
+            err = est[f"mu_used_{w}"].to_numpy() - used.to_numpy()
+            errors.append(float(np.sqrt(np.mean(err[late] ** 2))))
+        return max(errors)
+
+    error = inner_error(EstimatorTuning())
+    assert error < (0.04 if mu == 0.5 else 0.1)
+    assert inner_error(replace(EstimatorTuning(), split_stiffness_peak_load=0.0)) > (
+        error + 0.01 if mu == 0.5 else 0.15)
+
+
 def test_a_wheel_that_lifts_and_spins_does_not_teach_the_rolling_radius():
     """Lane change on mu 1.0: the front right wheel lifts, spins up under drive torque
     (kappa > 1) and lands. Its free-rolling radius must not be learnt from that spin, or

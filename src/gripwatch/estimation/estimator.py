@@ -90,8 +90,8 @@ N_MISC = 8
 # loop configuration vector
 (C_MAX_DT, C_FEEDBACK, C_RLS_TAU, C_RLS_P0, C_RLS_PMAX, C_TRANSFER_STD, C_STATIC_STD,
  C_FREE_ROLL, C_RADIUS_TAU, C_RADIUS_STD, C_FORCE_LAG, C_LOAD_SPLIT, C_MASS, C_FZ_FLOOR,
- C_PITCH_DYN) = range(15)
-N_CFG = 15
+ C_PITCH_DYN, C_SPLIT_KY_PEAK) = range(16)
+N_CFG = 16
 Z_OMEGA = int(pm.Z.OMEGA_FL)
 Z_AX = int(pm.Z.AX)
 U_DRIVE = int(pm.U.DRIVE_TORQUE_FL)
@@ -141,6 +141,15 @@ class EstimatorTuning:
             direction (a spinning or locked wheel carries little lateral force); the
             ``fy_XX`` columns, the friction in use and the peak friction use it. False keeps
             the filter's own split.
+        split_stiffness_peak_load: with ``load_split``, the normal force, in static wheel
+            loads, at which a tire's cornering stiffness peaks: the ``PKY2`` of the Magic
+            Formula's ``Ky = PKY1 Fz0 sin(2 atan(Fz / (PKY2 Fz0)))`` (Pacejka 2012, eq.
+            4.E25, camber left out). Short of the limit an axle's force is then shared by
+            the two tires' brush curves (:func:`_brush_axle_share`), so the lightly loaded
+            inner tire, stiffer per unit load, carries more than its share of the load.
+            Passenger-car property files have PKY2 of 1.4-3.3 about a nominal load near the
+            static one (``shared/data/tir``); 2 is the Pacejka 2012 passenger-car tire's
+            (``Sedan_Pac02Tire``). 0: shared as at the friction limit.
         mass_estimation: ``"filter"`` (the estimated mass sets the normal forces' static
             loads and load transfer and the filter's parameter vector: its ``m`` in the
             force balances, its static loads), ``"loads"`` (normal forces only) or
@@ -170,6 +179,7 @@ class EstimatorTuning:
     radius_std: float = 0.0015
     force_lag: float = 0.1
     load_split: bool = True
+    split_stiffness_peak_load: float = 2.0
     mass_estimation: str = "filter"
     mass_prior_rel_std: float = 0.08
     mass_min_accel: float = 1.0
@@ -194,6 +204,7 @@ class EstimatorTuning:
         c[C_MASS] = MASS_MODES[self.mass_estimation]
         c[C_FZ_FLOOR] = self.fz_floor
         c[C_PITCH_DYN] = 1.0 if self.pitch_dynamics else 0.0
+        c[C_SPLIT_KY_PEAK] = self.split_stiffness_peak_load
         return c
 
 
@@ -269,6 +280,71 @@ def _lateral_direction(slip_x, slip_y, pf_p):
     ey = pf_p[pf.PF.CY0] * slip_y
     e0 = SLIP_DIRECTION_FLOOR
     return math.sqrt(ey * ey + e0 * e0) / math.sqrt(ex * ex + ey * ey + e0 * e0)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def _brush_force(c, f, a):
+    """Lateral brush force (N) and its slopes d/da, d/df at slip angle ``a`` (rad) of a tire of
+    linear stiffness ``c`` (N/rad) and sliding force ``f`` (N): ``f (1 - (1 - c a / (3
+    f))^3)`` up to the sliding slip ``3 f / c``, then ``f`` (Pacejka 2012, sec. 3.3,
+    parabolic pressure)."""
+    q = 1.0 - c * a / (3.0 * f)
+    if q <= 0.0:
+        return f, 0.0, 1.0
+    q2 = q * q
+    return f * (1.0 - q2 * q), c * q2, 1.0 - 3.0 * q2 + 2.0 * q2 * q
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def _brush_axle_share(total, c_l, c_r, f_l, f_r, slip):
+    """Left tire's share of an axle's lateral force ``total`` (N, any sign) when both tires
+    run at one slip angle on brush curves (:func:`_brush_force`) of linear stiffness ``c_l,
+    c_r`` (N/rad) and sliding force ``f_l, f_r`` (N, > 0); ``slip`` (rad, >= 0) is the slip
+    angle estimated from the motion.
+
+    Short of the limit the tires share by stiffness, at it by sliding force. Where is the
+    axle on its curves? If the curves at ``slip`` give more than the total, the road offers
+    less than ``f`` (just onto a slippery patch, the friction estimate is still the old
+    road's): both sliding forces are scaled by the ``k < 1`` that makes them give the total
+    at that slip. Otherwise the slip estimate is the smaller (a tire stiffer than the
+    prior's) and the common slip angle is solved from the total. Both by Newton's method,
+    a fixed number of steps and no tolerance test, so that the share stays a smooth function
+    of its inputs (a streamed log gives the batch result to the last digits).
+    """
+    target = abs(total)
+    if target >= f_l + f_r:
+        return f_l / (f_l + f_r)
+    fy_l, _, _ = _brush_force(c_l, f_l, slip)
+    fy_r, _, _ = _brush_force(c_r, f_r, slip)
+    if fy_l + fy_r > target:
+        # the total is a concave, rising function of k: from k = 1 above the root a first
+        # step lands at or below it, then the steps rise monotonically to it
+        k_lo = target / (f_l + f_r)
+        k = 1.0
+        for _ in range(12):
+            fy_l, _, dk_l = _brush_force(c_l, k * f_l, slip)
+            fy_r, _, dk_r = _brush_force(c_r, k * f_r, slip)
+            slope = dk_l * f_l + dk_r * f_r
+            if slope <= 0.0:
+                break
+            k = min(max(k + (target - fy_l - fy_r) / slope, k_lo), 1.0)
+        fy_l, _, _ = _brush_force(c_l, k * f_l, slip)
+        fy_r, _, _ = _brush_force(c_r, k * f_r, slip)
+        return fy_l / max(fy_l + fy_r, 1e-12)
+    # the total is a concave, rising function of the slip angle: from the linear guess the
+    # steps rise monotonically to the root (by 2/3 per step only within a few per cent of
+    # the sliding sum)
+    a_sl = max(3.0 * f_l / c_l, 3.0 * f_r / c_r)
+    a = target / (c_l + c_r)
+    for _ in range(16):
+        fy_l, da_l, _ = _brush_force(c_l, f_l, a)
+        fy_r, da_r, _ = _brush_force(c_r, f_r, a)
+        if da_l + da_r <= 0.0:
+            break
+        a = min(a + (target - fy_l - fy_r) / (da_l + da_r), a_sl)
+    fy_l, _, _ = _brush_force(c_l, f_l, a)
+    fy_r, _, _ = _brush_force(c_r, f_r, a)
+    return fy_l / max(fy_l + fy_r, 1e-12)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
@@ -390,9 +466,10 @@ def run_kernel(
             out_slip[4 + i, k] = sy
         # lateral forces: the axle's total is observed (ay, yaw rate), its split between the
         # two wheels only through the filter's tire prior (paper-notes.md, "Observability").
-        # With load_split the axle total is shared in proportion to each wheel's normal force
-        # times the lateral share of its slip's direction (:func:`_lateral_direction`): what a
-        # tire with stiffness and friction per unit load gives on a uniform road, where a
+        # With load_split the axle total is shared as two brush tires at one slip angle on a
+        # uniform road would share it (:func:`_brush_axle_share`): by cornering stiffness
+        # short of the limit, by sliding force (normal force times friction) at it, each
+        # times the lateral share of its slip's direction (:func:`_lateral_direction`): a
         # spinning or locked wheel, its force along its slip, carries little lateral force.
         for a in range(2):
             il = 2 * a
@@ -400,13 +477,32 @@ def run_kernel(
             total = x[S.FY_FL + il] + x[S.FY_FL + ir]
             var_total = (cov[S.FY_FL + il, S.FY_FL + il] + cov[S.FY_FL + ir, S.FY_FL + ir]
                          + 2.0 * cov[S.FY_FL + il, S.FY_FL + ir])
-            w_l = max(fz[il], 0.0) * _lateral_direction(wheel_slip[0, il], wheel_slip[1, il],
-                                                        pf_p)
-            w_r = max(fz[ir], 0.0) * _lateral_direction(wheel_slip[0, ir], wheel_slip[1, ir],
-                                                        pf_p)
+            d_l = _lateral_direction(wheel_slip[0, il], wheel_slip[1, il], pf_p)
+            d_r = _lateral_direction(wheel_slip[0, ir], wheel_slip[1, ir], pf_p)
+            w_l = max(fz[il], 0.0) * d_l
+            w_r = max(fz[ir], 0.0) * d_r
+            share_l = w_l / (w_l + w_r) if w_l + w_r > 1.0 else 0.5
+            ky_peak = cfg[C_SPLIT_KY_PEAK]
+            if ky_peak > 0.0 and w_l > 1.0 and w_r > 1.0:
+                # short of the limit the tires share by cornering stiffness, higher per unit
+                # load on the lighter tire; at the limit by sliding force. Both tires' brush
+                # curves take the lower of their two friction estimates: a wheel's own would
+                # feed back (more share, more friction in use, a higher estimate, more share).
+                fz0_l = p_loads[P.FZ0_FL + il]
+                fz0_r = p_loads[P.FZ0_FL + ir]
+                # the prior's cornering stiffness per unit load holds at the static load
+                ky_scale = pf_p[pf.PF.CY0] / math.sin(2.0 * math.atan(1.0 / ky_peak))
+                c_l = ky_scale * d_l * fz0_l * math.sin(2.0 * math.atan(fz[il]
+                                                                       / (ky_peak * fz0_l)))
+                c_r = ky_scale * d_r * fz0_r * math.sin(2.0 * math.atan(fz[ir]
+                                                                       / (ky_peak * fz0_r)))
+                k_mu = K_FUSED_MEAN if track else K_MU_MEAN
+                mu_a = max(min(clock[k_mu + il], clock[k_mu + ir]), 0.1)
+                slip_a = 0.5 * (abs(wheel_slip[1, il]) + abs(wheel_slip[1, ir]))
+                share_l = _brush_axle_share(total, c_l, c_r, mu_a * w_l, mu_a * w_r, slip_a)
             for i in (il, ir):
                 if cfg[C_LOAD_SPLIT] > 0.0 and w_l + w_r > 1.0:
-                    share = (w_l if i == il else w_r) / (w_l + w_r)
+                    share = share_l if i == il else 1.0 - share_l
                     fy_split[0, i] = share * total
                     fy_split[1, i] = share * share * var_total
                 else:
