@@ -59,7 +59,12 @@ def test_magic_formula_shapes_peak_at_one(c, e):
     assert xs[np.argmax(magic)] == pytest.approx(x_peak, rel=2e-3)
     assert magic.max() == pytest.approx(1.0, abs=1e-6)  # sampled near the peak
     below = xs < x_peak
-    assert np.allclose([pf.shape(x, s)[0] for x in xs[below]], magic[below], atol=1e-12)
+    # the tabulated shape against the exact formula, between and at the table's nodes
+    tabulated = np.array([pf.shape(x, s) for x in xs[below]])
+    exact = np.array([pf.magic_formula_shape(x, c, e) for x in xs[below]])
+    assert np.allclose(exact[:, 0], magic[below], atol=1e-12)
+    assert np.abs(tabulated[:, 0] - exact[:, 0]).max() < 1e-9
+    assert np.abs(tabulated[:, 1] - exact[:, 1]).max() < 1e-6
     assert pf.shape(1.5 * x_peak, s) == (1.0, 0.0)  # flat past the peak (fall-off allowed)
     with pytest.raises(ValueError, match="1 < C < 2"):
         pf.magic_formula_peak(2.5, 0.0)

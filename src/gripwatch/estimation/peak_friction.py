@@ -161,6 +161,31 @@ N_SHAPES = SHAPES.shape[0]
 N_BINS = N_MU * N_SHAPES
 
 
+def magic_formula_shape(x: float, c: float, e: float) -> tuple[float, float]:
+    """``sin(C atan(psi))``, ``psi = phi - E (phi - atan phi)``, ``phi = x / C`` (Pacejka
+    2012, eq. 4.6 with BCD the stiffness, so that ``x`` is the linear force over the peak),
+    and its slope in ``x``; exact, for the tables of :func:`shape`."""
+    phi = x / c
+    psi = phi - e * (phi - math.atan(phi))
+    th = c * math.atan(psi)
+    dpsi = 1.0 - e * phi * phi / (1.0 + phi * phi)
+    return math.sin(th), math.cos(th) * dpsi / (1.0 + psi * psi)
+
+
+N_TABLE = 256
+"""Intervals of each Magic Formula shape's table over ``[0, x_peak]``."""
+SHAPE_TABLE = np.zeros((N_SHAPES, N_TABLE + 1, 2))
+"""``(g, g')`` of each Magic Formula row at ``N_TABLE + 1`` even nodes up to its peak: the
+posterior evaluates a shape per bin, and four transcendentals per evaluation cost more than
+a Hermite cubic (error ~1e-10 in g, ~1e-7 in g' at this spacing)."""
+for _s in range(N_SHAPES):
+    if SHAPES[_s, 0] < 0.0:
+        for _i in range(N_TABLE + 1):
+            SHAPE_TABLE[_s, _i] = magic_formula_shape(_i * SHAPES[_s, 3] / N_TABLE,
+                                                      SHAPES[_s, 1], SHAPES[_s, 2])
+del _s, _i
+
+
 class G(IntEnum):
     """Rows of one wheel's grid state array ``state[wheel, G.X, bin]``."""
 
@@ -306,20 +331,26 @@ def shape(x: float, s: int) -> tuple[float, float]:
     (a row of :data:`SHAPES`)."""
     brush_weight = SHAPES[s, 0]
     if brush_weight < 0.0:
-        # sin(C atan(phi - E (phi - atan phi))), phi = x / C (Pacejka 2012, eq. 4.6 with
-        # BCD the stiffness, so that x is the linear force over the peak), flat past the
-        # peak like the brush (the fall-off is the caller's allowance)
-        c = SHAPES[s, 1]
-        if x >= SHAPES[s, 3]:
+        # the Magic Formula shape (:func:`magic_formula_shape`) by cubic Hermite
+        # interpolation of its table; flat past the peak like the brush (the fall-off is the
+        # caller's allowance)
+        x_peak = SHAPES[s, 3]
+        if x >= x_peak:
             return 1.0, 0.0
-        e = SHAPES[s, 2]
-        phi = x / c
-        at = math.atan(phi)
-        psi = phi - e * (phi - at)
-        th = c * math.atan(psi)
-        phi2 = phi * phi
-        dpsi = 1.0 - e * phi2 / (1.0 + phi2)
-        return math.sin(th), math.cos(th) * dpsi / (1.0 + psi * psi)
+        h = x_peak / N_TABLE
+        u = x / h
+        i = min(int(u), N_TABLE - 1)
+        t = u - i
+        g0 = SHAPE_TABLE[s, i, 0]
+        d0 = SHAPE_TABLE[s, i, 1] * h
+        g1 = SHAPE_TABLE[s, i + 1, 0]
+        d1 = SHAPE_TABLE[s, i + 1, 1] * h
+        t2 = t * t
+        g = (g0 + t * d0 + t2 * (3.0 * (g1 - g0) - 2.0 * d0 - d1)
+             + t2 * t * (2.0 * (g0 - g1) + d0 + d1))
+        dg = (d0 + 2.0 * t * (3.0 * (g1 - g0) - 2.0 * d0 - d1)
+              + 3.0 * t2 * (2.0 * (g0 - g1) + d0 + d1)) / h
+        return g, dg
     # Brush, parabolic pressure (Pacejka 2012, sec. 3.3): 1 - (1 - theta sigma)^3, theta sigma = x/3
     if x < 3.0:
         gb = x - x * x / 3.0 + x * x * x / 27.0
