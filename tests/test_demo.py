@@ -26,3 +26,27 @@ def test_demo_writes_logs_figures_reports_and_a_summary(tmp_path, capsys):
     assert abs(lane["mu_estimate"] - 0.8) <= 0.1
     # The J-turn lifts wheels and the detector says so.
     assert "wheel_lift" in summary["j-turn-mu1.0"]["kinds"]
+
+
+def test_the_background_compile_covers_the_demos_kernels():
+    """The demo's second process compiles the estimator for the demo's own logs: after it,
+    estimating a simulated log compiles nothing new (numba keeps one entry per signature)."""
+    import warnings
+
+    from gripwatch.demo import compile_estimation
+    from gripwatch.detection import detector, margins
+    from gripwatch.estimation import estimate, estimator
+    from gripwatch.model.params import load_vehicle
+    from gripwatch.simulation import simulate
+
+    compile_estimation()
+    kernels = [estimator.run_kernel] + [f for m in (detector, margins)
+                                        for f in vars(m).values() if hasattr(f, "signatures")]
+    compiled = {id(f): len(f.signatures) for f in kernels}
+    assert compiled[id(estimator.run_kernel)] >= 1
+    car = load_vehicle()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = simulate("step-steer", mu=0.8, vehicle=car, start=0.1, rise_time=0.1, hold=0.3)
+    detector.detect(estimate(log, car, sensors="standard").frame)
+    assert {id(f): len(f.signatures) for f in kernels} == compiled

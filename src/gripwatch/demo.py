@@ -17,6 +17,8 @@ the true 0.8, and the events found.
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import time
 import warnings
 from dataclasses import dataclass
@@ -58,6 +60,52 @@ def _peak_mu_summary(est, log) -> tuple[float, float, float]:
     return float(mus[i]), float(stds[i]), float(log[f"true_mu_{WHEEL_NAMES[i]}"].iloc[-1])
 
 
+def compile_estimation() -> None:
+    """Compile (or load from numba's disk cache) the estimator and the detector's kernels.
+
+    Runs them once on a short synthetic log (straight driving, every column of the standard
+    sensor set and of the truth), so it needs no simulator: :func:`run_demo` starts it in a
+    second process that compiles these while the first compiles the simulator.
+    """
+    import pandas as pd
+
+    from gripwatch.detection.detector import detect, true_events
+    from gripwatch.estimation import estimate
+    from gripwatch.estimation.metrics import estimation_metrics
+
+    car = load_vehicle()
+    n = 60
+    speed, radius = 20.0, 0.3
+    cols = {"t": np.arange(n) * 0.01, "steer": 0.0, "speed": speed, "yaw_rate": 0.0,
+            "ax": 0.0, "ay": 0.0, "roll_rate": 0.0, "pitch_rate": 0.0,
+            "true_vx": speed, "true_vy": 0.0, "true_roll": 0.0, "true_pitch": 0.0}
+    load = 0.25 * car.mass.total * 9.81
+    for w in WHEEL_NAMES:
+        cols.update({f"omega_{w}": speed / radius, f"drive_torque_{w}": 0.0,
+                     f"brake_torque_{w}": 0.0, f"true_omega_{w}": speed / radius,
+                     f"true_radius_{w}": radius, f"true_fx_{w}": 0.0, f"true_fy_{w}": 0.0,
+                     f"true_fz_{w}": load, f"true_mu_{w}": 0.8})
+    log = pd.DataFrame({k: np.broadcast_to(v, n).astype(float) for k, v in cols.items()})
+    est = estimate(log, car).frame
+    detect(est)
+    true_events(log)
+    estimation_metrics(log, est, car)
+
+
+def _compile_estimation_elsewhere() -> subprocess.Popen | None:
+    """:func:`compile_estimation` in another process, where there is a core for it."""
+    from gripwatch.study.pool import available_cores
+
+    if available_cores() < 2:
+        return None
+    try:
+        return subprocess.Popen(
+            [sys.executable, "-c", "from gripwatch.demo import compile_estimation as c; c()"],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except OSError:
+        return None
+
+
 def run_demo(out: str | Path = "demo-output", quiet: bool = False) -> str:
     """Run the demo into ``out``; returns the printed summary."""
     from gripwatch.detection.detector import detect, score_events, true_events
@@ -79,12 +127,20 @@ def run_demo(out: str | Path = "demo-output", quiet: bool = False) -> str:
     loads = static_wheel_loads(nominal)
     rows = []
     summary = {}
+    # After an install most of the demo's first minute is numba compiling: the estimator
+    # and detector compile in a second process while this one compiles and runs the
+    # simulator, and this one then loads them from the disk cache.
+    compiling = _compile_estimation_elsewhere()
+    logs = []
     for run in RUNS:
-        folder = out / run.name
-        folder.mkdir(exist_ok=True)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # a J-turn may end in a rollover: the log says so
-            log = simulate(run.maneuver, mu=run.mu, vehicle=truth_car, seed=run.seed)
+            logs.append(simulate(run.maneuver, mu=run.mu, vehicle=truth_car, seed=run.seed))
+    if compiling is not None:
+        compiling.wait()  # its failure costs only the time: this process compiles then
+    for run, log in zip(RUNS, logs, strict=True):
+        folder = out / run.name
+        folder.mkdir(exist_ok=True)
         result = estimate(log, nominal, sensors="standard")
         est = result.frame
         events = detect(est, thresholds, static_loads=loads)

@@ -23,12 +23,15 @@ Departures from the paper:
   and rolls (spin within 5 % of the ground speed): under braking or drive the filter's
   radius state trades off against the very slip to be measured, and a lifted wheel spinning
   free would teach a radius far too small;
-- lateral forces: each axle's estimated total is shared between its two wheels in
-  proportion to their normal forces, each weighted by the lateral share of its slip's
-  direction (``load_split``): the split is not observable (paper-notes.md,
-  "Observability"); this is what a tire with stiffness and friction per unit load gives on a
-  uniform road, where a spinning inner wheel (front drive in a hard turn) or a locked one
-  carries little lateral force;
+- lateral forces: the split of an axle's estimated total between its two wheels is not
+  observable (paper-notes.md, "Observability"). With ``load_split`` it is shared as two
+  brush tires at one slip angle on a uniform road share it (:func:`_brush_axle_share`): by
+  cornering stiffness short of the limit, the lighter tire stiffer per unit load
+  (``split_stiffness_peak_load``), by sliding force (normal force times the axle's friction
+  estimate) at it; each weighted by the lateral share of its slip's direction, so that a
+  spinning inner wheel (front drive in a hard turn) or a locked one carries little lateral
+  force. (Shared by normal force alone, the lightly loaded inner tire of a hard turn short of
+  the limit read a friction in use too low: 13 of 24 validation runs within 0.05, 17 now.)
 - the peak friction is beyond the paper (see :mod:`peak_friction`). Its estimate is fed
   back as the friction the filter's tire prior assumes (``P.MU_PRIOR_XX``,
   ``feedback_mu``), a wheel not yet identified taking the best identified wheel's, so that
