@@ -959,7 +959,10 @@ def estimate(log, vehicle=None, sensors: str = "standard",
     slog = _as_sensor_log(log)
     frame = slog.frame
     est = Estimator(vehicle, sensors=sensors, tuning=tuning, columns=list(frame.columns))
-    t = frame["t"].to_numpy(dtype=np.float64)
+    # a writable copy: pandas may hand out a read-only view, and numba would compile the
+    # kernel a second time for it (20 s more compiling; and the streaming path's
+    # machine code, compiled for writable arrays, could round a last digit differently)
+    t = np.array(frame["t"].to_numpy(dtype=np.float64), copy=True)
     n = len(t)
     z = ekf.measurement_vector(frame)
     u = ekf.input_vector(frame, est.u_mask)
