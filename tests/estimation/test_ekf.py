@@ -51,7 +51,8 @@ def wide_bounds():
     return np.vstack([np.full(N_STATES, 1e-30), np.full(N_STATES, 1e30)])
 
 
-def test_numba_and_numpy_versions_agree(params, tuning):
+@pytest.mark.parametrize("wheel_speeds", ["measured", "rolling pseudo-measurement"])
+def test_numba_and_numpy_versions_agree(params, tuning, wheel_speeds):
     rng = np.random.default_rng(3)
     x = driving_state(params)
     x[S.VY] = 0.3
@@ -71,6 +72,8 @@ def test_numba_and_numpy_versions_agree(params, tuning):
     r = tuning.r_vector()
     gate = tuning.gate_vector()
     z_valid = np.ones(N_MEAS, dtype=bool)
+    if wheel_speeds != "measured":
+        z_valid[Z.OMEGA_FL:Z.OMEGA_RR + 1] = False
     z = pm.measurement_function(x, u, params)
     z[:10] += rng.normal(0.0, 1.0, 10) * SENSOR_SIGMA
     ws = ekf.make_workspace()
@@ -84,6 +87,8 @@ def test_numba_and_numpy_versions_agree(params, tuning):
         x2, P2, nis2, n2, status2 = ekf.update_numpy(x2, P2, z, z_valid, u, params, r, gate, vb,
                                                      step=step)
         np.testing.assert_array_equal(status, status2)
+        if wheel_speeds != "measured":  # the wheel-speed rows ran, as pseudo-measurements
+            assert (status[Z.OMEGA_FL:Z.OMEGA_RR + 1] != ekf.STATUS_SKIPPED).all()
         assert n1 == n2
         assert nis1 == pytest.approx(nis2, rel=1e-9)
     # Same within 1e-9 relative to each entry's own scale (rounding differs: sparse vs dense).

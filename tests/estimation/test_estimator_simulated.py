@@ -131,3 +131,29 @@ def test_constant_speed_leaves_the_mass_at_its_prior(run, cars):
     assert np.allclose(est["mass_std"], 0.08 * nominal.mass.total)
     for w in WHEELS:
         assert np.isfinite(est[f"utilization_{w}"]).all()
+
+
+def test_without_wheel_speeds_no_wheel_locks_that_is_not_locked(cars):
+    """The paper's sensor set (no wheel speeds): the rolling pseudo-measurement keeps each
+    wheel's spin near its free-rolling speed, where without it a small force error spun
+    wheels down to a phantom lock and the force estimates ran away."""
+    from gripwatch.estimation.ekf import FilterTuning
+    from gripwatch.estimation.estimator import EstimatorTuning
+    from gripwatch.estimation.process_model import ModelTuning
+
+    nominal, truth = cars
+    log = simulation.simulate("lane-change", mu=0.5, vehicle=truth, seed=7)
+    off = EstimatorTuning(filter=FilterTuning(model=ModelTuning(rolling_slip_std=0.0)))
+    results = {}
+    for name, tuning in (("rolling", None), ("off", off)):
+        est = estimate(log, nominal, sensors="paper", tuning=tuning).frame
+        q = estimation_metrics(log, est, nominal)["quantities"]
+        phantom = max(float(((est[f"omega_{w}"] < 0.5 * log[f"true_omega_{w}"])
+                             & (log[f"true_omega_{w}"] > 10.0)).mean()) for w in WHEELS)
+        fx = max(q[f"fx_{w}"]["rmse_pct"] for w in WHEELS)
+        fy = max(q[f"fy_{a}"]["rmse_pct"] for a in ("front", "rear"))
+        results[name] = (phantom, fx, fy)
+    phantom, fx, fy = results["rolling"]
+    assert phantom == 0.0 and fx < 6.0 and fy < 5.0, results
+    phantom_off, fx_off, fy_off = results["off"]
+    assert phantom_off > 0.1 and fx_off > 5 * fx and fy_off > 5 * fy, results

@@ -229,3 +229,43 @@ def test_prior_sigma_grows_with_utilization(params):
         sig.append(pm.prior_sigma(0, 0.0, x, params))
     assert np.all(np.diff(sig) > 0.0)
     assert sig[0] == pytest.approx(params[P.PRIOR_SIGMA_FLOOR])
+
+
+def _rolling(x, u, p, i):
+    idx = np.zeros(16, dtype=np.int64)
+    val = np.zeros(16)
+    h, nnz, sigma = pm.rolling_row(i, x, u, p, idx, val)
+    row = np.zeros(N_STATES)
+    np.add.at(row, idx[:nnz], val[:nnz])
+    return h, row, sigma
+
+
+def test_rolling_pseudo_measurement_jacobian_and_meaning(params):
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        x = random_state(rng, params)
+        u = random_input(rng)
+        for i in range(4):
+            _, row, _ = _rolling(x, u, params, i)
+            fd = finite_difference(lambda xx, u=u, i=i: np.array([_rolling(xx, u, params, i)[0]]),
+                                   x)[0]
+            assert np.allclose(row, fd, rtol=1e-6, atol=1e-9 * np.abs(fd).max())
+    # a free-rolling wheel reads 0; a wheel spinning 5 % fast reads 5 % of its speed
+    x = random_state(rng, params)
+    x[S.YAW_RATE] = 0.0
+    x[S.VY] = 0.0
+    u = np.zeros(N_INPUTS)
+    for i in range(4):
+        x[S.OMEGA_FL + i] = x[S.VX] / x[S.RADIUS_FL + i]
+        assert _rolling(x, u, params, i)[0] == pytest.approx(0.0, abs=1e-9)
+        x[S.OMEGA_FL + i] *= 1.05
+        assert _rolling(x, u, params, i)[0] == pytest.approx(0.05 * x[S.OMEGA_FL + i] / 1.05)
+    # its sigma: the slip's (rolling_slip_std of the speed), widened as the brake torque
+    # nears what the tire can hold (a wheel braked to its limit may lock)
+    sig0 = _rolling(x, u, params, 2)[2]
+    v = math.hypot(x[S.VX], params[P.SLIP_SPEED])
+    assert sig0 == pytest.approx(params[P.ROLLING_SLIP_STD] * v / x[S.RADIUS_RL])
+    fz = params[P.FZ0_FL + 2]  # the body at rest: the prior's normal force is the static load
+    x[S.HEAVE:S.ROLL_RATE + 1] = 0.0
+    u[U.BRAKE_TORQUE_RL] = x[S.RADIUS_RL] * params[P.MU_PRIOR_FL + 2] * fz
+    assert _rolling(x, u, params, 2)[2] > 30.0 * sig0

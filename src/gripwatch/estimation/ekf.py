@@ -70,6 +70,7 @@ from gripwatch.estimation.process_model import (
     measurement_row,
     pack_params,
     prior_sigma,
+    rolling_row,
 )
 from gripwatch.wheels import WHEEL_NAMES
 
@@ -93,6 +94,7 @@ STATUS_REJECTED = 2
 STATUS_DOWNWEIGHTED = 3
 
 _GROUP = 4  # scalar updates applied to P together
+_ROLLING_SLIP_STD = int(pm.P.ROLLING_SLIP_STD)
 _V_K = 4  # workspace vector rows: gains, T = total K - b, and b of the pending rows
 _V_T = _V_K + _GROUP
 _V_B = _V_T + _GROUP
@@ -360,21 +362,30 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
     iwork[_I_STEP] += 1
     for k in range(N_MEAS):
         status[k] = STATUS_SKIPPED
-        if not z_valid[k]:
+        # a wheel-speed row without its sensor: the rolling pseudo-measurement instead
+        rolling = (not z_valid[k] and Z.OMEGA_FL <= k <= Z.OMEGA_RR
+                   and p[_ROLLING_SLIP_STD] > 0.0)
+        if not (z_valid[k] or rolling):
             continue
         prior_row = k >= N_SENSOR_MEAS
         if prior_row and ALTERNATE_PRIORS and (((k - N_SENSOR_MEAS) % 4 < 2) != front_phase):
             continue
-        if k >= Z.FX_PRIOR_FL and _wheel_speed_holds_fx(k - Z.FX_PRIOR_FL, x, status):
+        if (k >= Z.FX_PRIOR_FL and z_valid[Z.OMEGA_FL + k - Z.FX_PRIOR_FL]
+                and _wheel_speed_holds_fx(k - Z.FX_PRIOR_FL, x, status)):
             continue
-        zk = 0.0 if prior_row else z[k]
+        pseudo = prior_row or rolling
+        zk = 0.0 if pseudo else z[k]
         if math.isnan(zk):
             continue
         if pending == _GROUP:
             _apply_pending(P, vecs, pending, False)
             pending = 0
-        h, nnz = measurement_row(k, x, u, p, idx, val)
         r = r_diag[k]
+        if rolling:
+            h, nnz, sig = rolling_row(k - Z.OMEGA_FL, x, u, p, idx, val)
+            r += sig * sig
+        else:
+            h, nnz = measurement_row(k, x, u, p, idx, val)
         if prior_row:
             i = (k - N_SENSOR_MEAS) % 4
             force = x[25 + i] if k < 14 else x[17 + i]
@@ -408,8 +419,10 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
         d2 = nu * nu / total
         st = STATUS_USED
         g = gate[k]
+        if rolling:
+            g = gate[Z.FX_PRIOR_FL]  # a prior's gate: down-weighted, never rejected
         if g > 0.0 and d2 > g:
-            if prior_row:
+            if pseudo:
                 total = nu * nu / g
                 r = total - s
                 st = STATUS_DOWNWEIGHTED
@@ -419,7 +432,7 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
                 continue
         iwork[_I_REJ + k] = 0
         status[k] = st
-        if not prior_row:
+        if not pseudo:
             nis += d2
             n_used += 1
         inv_total = 1.0 / total
@@ -519,21 +532,28 @@ def update_numpy(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, reject_counts
     eye = np.eye(n)
     front_phase = step % 2 == 0
     for k in range(N_MEAS):
-        if not z_valid[k]:
+        rolling = (not z_valid[k] and Z.OMEGA_FL <= k <= Z.OMEGA_RR
+                   and p[_ROLLING_SLIP_STD] > 0.0)
+        if not (z_valid[k] or rolling):
             continue
         prior_row = k >= N_SENSOR_MEAS
         if prior_row and ALTERNATE_PRIORS and (((k - N_SENSOR_MEAS) % 4 < 2) != front_phase):
             continue
-        if k >= Z.FX_PRIOR_FL and _pure_python(_wheel_speed_holds_fx)(
-                k - Z.FX_PRIOR_FL, x, status):
+        if (k >= Z.FX_PRIOR_FL and z_valid[Z.OMEGA_FL + k - Z.FX_PRIOR_FL]
+                and _pure_python(_wheel_speed_holds_fx)(k - Z.FX_PRIOR_FL, x, status)):
             continue
-        zk = 0.0 if prior_row else z[k]
+        pseudo = prior_row or rolling
+        zk = 0.0 if pseudo else z[k]
         if math.isnan(zk):
             continue
-        h, nnz = row_py(k, x, u, p, idx, val)
+        r = r_diag[k]
+        if rolling:
+            h, nnz, sig = _pure_python(rolling_row)(k - Z.OMEGA_FL, x, u, p, idx, val)
+            r += sig * sig
+        else:
+            h, nnz = row_py(k, x, u, p, idx, val)
         hrow = np.zeros(n)
         np.add.at(hrow, idx[:nnz], val[:nnz])
-        r = r_diag[k]
         if prior_row:
             i = (k - N_SENSOR_MEAS) % 4
             force = x[25 + i] if k < 14 else x[17 + i]
@@ -548,9 +568,10 @@ def update_numpy(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, reject_counts
             continue
         d2 = nu * nu / total
         st = STATUS_USED
-        if gate[k] > 0.0 and d2 > gate[k]:
-            if prior_row:
-                total = nu * nu / gate[k]
+        g = gate[Z.FX_PRIOR_FL] if rolling else gate[k]
+        if g > 0.0 and d2 > g:
+            if pseudo:
+                total = nu * nu / g
                 r = total - s
                 st = STATUS_DOWNWEIGHTED
             elif reject_counts[k] < MAX_CONSECUTIVE_REJECTS:
@@ -559,7 +580,7 @@ def update_numpy(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, reject_counts
                 continue
         reject_counts[k] = 0
         status[k] = st
-        if not prior_row:
+        if not pseudo:
             nis += d2
             n_used += 1
         kg = b / total

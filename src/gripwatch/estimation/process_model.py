@@ -243,7 +243,8 @@ class P(IntEnum):
     PRIOR_SIGMA_FLOOR_X = 57  # floor of the longitudinal prior's sigma, share of Fz
     PRIOR_FADE_SPEED = 58     # m/s, the longitudinal prior fades out below about this speed
     PRIOR_SIGMA_LOCKED = 59   # sigma of a locked wheel's longitudinal prior, share of Fz
-    N = 60
+    ROLLING_SLIP_STD = 60     # slip sigma of the rolling pseudo-measurement (<= 0: off)
+    N = 61
 
 
 N_PARAMS = int(P.N)
@@ -280,6 +281,9 @@ class ModelTuning:
             lock_width) counts as locked: eq. (7) is switched off, since the brake torque then
             no longer says what the tire transmits.
         tau_lock: s, time constant with which a locked wheel's speed goes to 0.
+        rolling_slip_std: -, where a wheel's speed is not measured (the paper's sensor set),
+            one-sigma of its longitudinal slip in the rolling pseudo-measurement
+            (:func:`rolling_row`); widened with the brake torque; <= 0: none.
     """
 
     tau_force_rate: float = 0.25
@@ -303,6 +307,7 @@ class ModelTuning:
     prior_fade_speed: float = 2.0
     gravity_arm_to_ground: bool = False
     prior_sigma_locked: float = 0.3
+    rolling_slip_std: float = 0.03
 
 
 def pack_params(vehicle, tuning=None) -> np.ndarray:
@@ -371,6 +376,7 @@ def pack_params(vehicle, tuning=None) -> np.ndarray:
     p[P.PRIOR_SIGMA_FLOOR_X] = mt.prior_sigma_floor_x
     p[P.PRIOR_FADE_SPEED] = mt.prior_fade_speed
     p[P.PRIOR_SIGMA_LOCKED] = mt.prior_sigma_locked
+    p[P.ROLLING_SLIP_STD] = mt.rolling_slip_std
     return p
 
 
@@ -691,6 +697,56 @@ def prior_sigma(i, prior_force, x, p, longitudinal=False):
         c = p[59]
         var = (1.0 - locked) * var + locked * f_ref * fz * c * c
     return math.sqrt(var)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def rolling_row(i, x, u, p, idx, val):
+    """The rolling pseudo-measurement of wheel i, for a wheel whose speed is not measured.
+
+    ``h = omega_i - v_x,i / R_i`` (the wheel's own longitudinal velocity in its frame over its
+    radius: its free-rolling spin) with measured value 0, and its sparse Jacobian in
+    ``idx, val``; returns ``(h, nnz, sigma)``, sigma (rad/s) its one-sigma.
+
+    Why: without a wheel-speed sensor, omega is tied to the vehicle only through eq. (7)
+    and the longitudinal tire prior, a stiff coupling (time constant I_w v / (R^2 C_x Fz),
+    a few ms) that a prior applied every other 10 ms update cannot hold: a small error of
+    the force estimate spun the wheel down in a few tenths of a second to a phantom lock,
+    where the prior stopped fitting and the force estimates ran away. A real tire's slip
+    is a few per cent except under hard braking: the slip's sigma is ``rolling_slip_std``
+    plus ``(T_b / T_lock)^2``, ``T_lock = R mu Fz`` the brake torque the tire cannot hold
+    (the prior's friction and normal force), so a wheel braked to its limit may lock.
+    """
+    sd = math.sin(u[0])
+    cd = math.cos(u[0])
+    if i < 2:
+        c = cd
+        s = sd
+    else:
+        c = 1.0
+        s = 0.0
+    xi = p[6 + i]
+    yi = p[10 + i]
+    ub = x[_VX] - yi * x[_R]
+    vb = x[_VY] + xi * x[_R]
+    vxw = ub * c + vb * s
+    radius = x[_RAD + i]
+    inv_r = 1.0 / radius
+    idx[0] = _OM + i
+    val[0] = 1.0
+    idx[1] = _VX
+    val[1] = -c * inv_r
+    idx[2] = _VY
+    val[2] = -s * inv_r
+    idx[3] = _R
+    val[3] = -(-yi * c + xi * s) * inv_r
+    idx[4] = _RAD + i
+    val[4] = vxw * inv_r * inv_r
+    fz, _ = prior_fz(i, x, p)
+    t_lock = radius * p[30 + i] * fz
+    brake = u[5 + i] / t_lock
+    slip_std = p[60] + brake * brake
+    v = math.sqrt(vxw * vxw + p[43] * p[43])
+    return x[_OM + i] - vxw * inv_r, 5, slip_std * v * inv_r
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
