@@ -19,6 +19,10 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
   information per second at half the cost (``ALTERNATE_PRIORS``). A wheel's longitudinal
   prior is skipped while its speed sensor is used and it is not near lock: eq. (7) then ties
   its force to the measured spin and the torques, better than a guessed tire curve does.
+- A wheel without a speed sensor in the log (the paper's set) gets the rolling
+  pseudo-measurement of :func:`process_model.rolling_row` in its wheel-speed row, every
+  update, down-weighted like a prior beyond the prior's gate: its spin stays near the
+  free-rolling speed unless the brake torque can lock it.
 - Innovation gating: a sensor measurement whose normalised innovation squared exceeds its gate
   (chi-square, one degree of freedom; default 40, wheel speeds 400: a locking wheel outruns the
   model without being a faulty sensor) is rejected and counted; after
