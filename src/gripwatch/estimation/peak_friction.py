@@ -132,6 +132,7 @@ from numba import njit
 N_MU = 40
 """Number of mu bins of the grid."""
 
+
 def magic_formula_peak(c: float, e: float) -> float:
     """Normalised slip ``x`` (linear force over peak force) of the peak of
     ``sin(C atan(phi - E (phi - atan phi)))``, ``phi = x / C``: where ``C atan(.) = pi/2``."""
@@ -285,9 +286,6 @@ class PeakFrictionTuning:
         for name, value in asdict(self).items():
             p[PF[name.upper()]] = float(value)
         return p
-
-
-
 
 
 def pack_peak_friction(tuning: PeakFrictionTuning | None = None) -> np.ndarray:
