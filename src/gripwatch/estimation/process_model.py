@@ -700,6 +700,21 @@ def prior_sigma(i, prior_force, x, p, longitudinal=False):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def _wheel_frame_velocity(i, x, u, p):
+    """Wheel i's steer cosine and sine and its centre's velocity in its own frame:
+    ``(cos, sin, v_x, v_y)``, from the body's ``(vx - y_i r, vy + x_i r)``, eq. (18)-(19)."""
+    if i < 2:
+        c = math.cos(u[0])
+        s = math.sin(u[0])
+    else:
+        c = 1.0
+        s = 0.0
+    ub = x[_VX] - p[10 + i] * x[_R]
+    vb = x[_VY] + p[6 + i] * x[_R]
+    return c, s, ub * c + vb * s, -ub * s + vb * c
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def rolling_row(i, x, u, p, idx, val):
     """The rolling pseudo-measurement of wheel i, for a wheel whose speed is not measured.
 
@@ -716,19 +731,9 @@ def rolling_row(i, x, u, p, idx, val):
     plus ``(T_b / T_lock)^2``, ``T_lock = R mu Fz`` the brake torque the tire cannot hold
     (the prior's friction and normal force), so a wheel braked to its limit may lock.
     """
-    sd = math.sin(u[0])
-    cd = math.cos(u[0])
-    if i < 2:
-        c = cd
-        s = sd
-    else:
-        c = 1.0
-        s = 0.0
+    c, s, vxw, _ = _wheel_frame_velocity(i, x, u, p)
     xi = p[6 + i]
     yi = p[10 + i]
-    ub = x[_VX] - yi * x[_R]
-    vb = x[_VY] + xi * x[_R]
-    vxw = ub * c + vb * s
     radius = x[_RAD + i]
     inv_r = 1.0 / radius
     idx[0] = _OM + i
@@ -834,20 +839,9 @@ def measurement_row(k, x, u, p, idx, val):
     # Tire priors.
     lateral = k < 14
     i = (k - 10) % 4
-    sd = math.sin(u[0])
-    cd = math.cos(u[0])
-    if i < 2:
-        c = cd
-        s = sd
-    else:
-        c = 1.0
-        s = 0.0
+    c, s, vxw, vyw = _wheel_frame_velocity(i, x, u, p)
     xi = p[6 + i]
     yi = p[10 + i]
-    ub = x[_VX] - yi * x[_R]
-    vb = x[_VY] + xi * x[_R]
-    vxw = ub * c + vb * s
-    vyw = -ub * s + vb * c
     # d(vxw, vyw) / d(vx, vy, r)
     dvxw0 = c
     dvxw1 = s
