@@ -493,12 +493,14 @@ def run_kernel(
                 # feed back (more share, more friction in use, a higher estimate, more share).
                 fz0_l = p_loads[P.FZ0_FL + il]
                 fz0_r = p_loads[P.FZ0_FL + ir]
-                # the prior's cornering stiffness per unit load holds at the static load
-                ky_scale = pf_p[pf.PF.CY0] / math.sin(2.0 * math.atan(1.0 / ky_peak))
-                c_l = ky_scale * d_l * fz0_l * math.sin(2.0 * math.atan(fz[il]
-                                                                       / (ky_peak * fz0_l)))
-                c_r = ky_scale * d_r * fz0_r * math.sin(2.0 * math.atan(fz[ir]
-                                                                       / (ky_peak * fz0_r)))
+                # Ky = PKY1 Fz0 sin(2 atan(Fz / (PKY2 Fz0))), sin(2 atan z) = 2 z / (1 + z^2),
+                # scaled so that the prior's cornering stiffness per unit load holds at the
+                # static load (z = 1 / PKY2 there)
+                ky_scale = pf_p[pf.PF.CY0] * (ky_peak * ky_peak + 1.0) / (2.0 * ky_peak)
+                z_l = fz[il] / (ky_peak * fz0_l)
+                z_r = fz[ir] / (ky_peak * fz0_r)
+                c_l = ky_scale * d_l * fz0_l * 2.0 * z_l / (1.0 + z_l * z_l)
+                c_r = ky_scale * d_r * fz0_r * 2.0 * z_r / (1.0 + z_r * z_r)
                 k_mu = K_FUSED_MEAN if track else K_MU_MEAN
                 mu_a = max(min(clock[k_mu + il], clock[k_mu + ir]), 0.1)
                 slip_a = 0.5 * (abs(wheel_slip[1, il]) + abs(wheel_slip[1, ir]))
