@@ -182,14 +182,18 @@ def detection(maneuvers=(("ramp-steer", 0.3), ("ramp-steer", 0.5), ("ramp-steer"
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="two maneuvers, two mu values")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1],
+                        help="simulation seeds of the accuracy tables (noise, biases): each"
+                             " run once per seed (default: 1, the README's)")
     args = parser.parse_args(argv)
     started = time.perf_counter()
     maneuvers = MANEUVERS[:2] if args.quick else MANEUVERS
     mus = (0.3, 0.8) if args.quick else MUS
     for sensors in ("standard", "paper"):
-        table, runs = accuracy(sensors, maneuvers, mus)
-        print(f"\n### Accuracy, {sensors} sensor set\n\n{table}\n")
-        if sensors == "standard":
+        table, runs = accuracy(sensors, maneuvers, mus, seeds=tuple(args.seeds))
+        seeds = "" if args.seeds == [1] else f" (seeds {', '.join(map(str, args.seeds))})"
+        print(f"\n### Accuracy, {sensors} sensor set{seeds}\n\n{table}\n")
+        if sensors == "standard" and len(args.seeds) == 1:
             print(f"Per run (standard sensors):\n\n{per_run_table(runs)}\n")
     print(f"\n### Reference logs (independent multibody model)\n\n{reference_logs()}\n")
     print(f"\n### Detection against the truth\n\n{detection()}\n")
