@@ -75,3 +75,22 @@ def test_report_table_shape(trajectory):
     assert set(rep["observable"]) <= {"yes", "weak", "no"}
     assert list(rep["quantity"][:N_STATES]) == list(pm.STATE_NAMES)
     assert np.all((rep["measure"] >= 0.0) & (rep["measure"] <= 1.0 + 1e-9))
+
+
+def test_without_wheel_speed_sensors_the_rolling_prior_ties_the_spins(trajectory):
+    """Paper sensor set with the priors: the rolling pseudo-measurement holds each wheel's
+    spin to its slip's few per cent of the speed; the tire priors alone leave it tens of
+    rad/s wide (the linear measure calls both observable: the ratio is relative)."""
+    from gripwatch.estimation.ekf import FilterTuning
+    from gripwatch.estimation.process_model import ModelTuning
+
+    vehicle, xs, us, dt = trajectory
+    off = FilterTuning(model=ModelTuning(rolling_slip_std=0.0))
+    rolling = ob.observability_report(vehicle, "paper", xs, us, dt, stride=2,
+                                      include_priors=True)
+    priors_only = ob.observability_report(vehicle, "paper", xs, us, dt, stride=2,
+                                          include_priors=True, tuning=off)
+    for w in ("fl", "rr"):
+        name = f"omega_{w}"
+        assert row(rolling, name)["posterior_std"] < 5.0  # rad/s; 0.03 of 20 m/s is 2
+        assert row(priors_only, name)["posterior_std"] > 5 * row(rolling, name)["posterior_std"]

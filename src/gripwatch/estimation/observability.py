@@ -17,7 +17,8 @@ a direction whose prior variance grows without bound (an integrated random walk)
 small ratio and still a large posterior; read ``posterior_std`` (absolute, in the state's
 unit) beside it. The tire-prior
 pseudo-measurements are left out by default, so the report says what the sensors alone reveal;
-``include_priors=True`` shows what the filter gets with them.
+``include_priors=True`` shows what the filter gets with them (and with the rolling
+pseudo-measurement of each wheel whose speed is not measured).
 """
 
 from __future__ import annotations
@@ -81,7 +82,8 @@ def observability_report(vehicle, sensors: str, x_trajectory, u_trajectory, dt: 
         dt: sample step of the trajectory, s.
         tuning: filter tuning (Q, R, P0); default ``FilterTuning()``.
         columns_present: log columns; default: every sensor column.
-        include_priors: also apply the tire-prior pseudo-measurements.
+        include_priors: also apply the tire-prior pseudo-measurements (and the rolling one of
+            each wheel whose speed is not measured).
         directions: {name: (N_STATES,) vector} to report besides the states; default
             :func:`default_directions`.
         stride: use every stride-th sample (the step becomes stride * dt).
@@ -100,6 +102,11 @@ def observability_report(vehicle, sensors: str, x_trajectory, u_trajectory, dt: 
         z_valid[N_SENSOR_MEAS:] = False
     u_mask = ekf.input_mask(sensors, columns_present)
     rows = np.flatnonzero(z_valid)
+    # with the priors: the rolling pseudo-measurement of each wheel without a speed sensor
+    rolling = [] if not include_priors or p[pm.P.ROLLING_SLIP_STD] <= 0.0 else [
+        j for j in range(pm.Z.OMEGA_FL, pm.Z.OMEGA_RR + 1) if not z_valid[j]]
+    idx = np.zeros(16, dtype=np.int64)
+    val = np.zeros(16)
     xs = np.asarray(x_trajectory, dtype=float)[::stride]
     us = np.asarray(u_trajectory, dtype=float)[::stride] * u_mask
     step = dt * stride
@@ -124,13 +131,18 @@ def observability_report(vehicle, sensors: str, x_trajectory, u_trajectory, dt: 
             P_post = fm @ P_post @ fm.T + np.diag(q)
             P_prior = fm @ P_prior @ fm.T + np.diag(q)
         hm = pm.measurement_jacobian(x, u, p)
-        for j in rows:
+        for j in [*rows, *rolling]:
             h = hm[j]
             r = r_diag[j]
             if j >= N_SENSOR_MEAS:
                 i = (j - N_SENSOR_MEAS) % 4
                 force = pm.prior_force(j, x, u, p)
                 r = r + pm.prior_sigma(i, force, x, p, j >= N_SENSOR_MEAS + 4) ** 2
+            elif j in rolling:
+                _, nnz, sig = pm.rolling_row(j - pm.Z.OMEGA_FL, x, u, p, idx, val)
+                h = np.zeros(N_STATES)
+                np.add.at(h, idx[:nnz], val[:nnz])
+                r = r + sig * sig
             b = P_post @ h
             s = h @ b + r
             kg = b / s
