@@ -725,7 +725,7 @@ def rolling_row(i, x, u, p, idx, val):
     Why: without a wheel-speed sensor, omega is tied to the vehicle only through eq. (7)
     and the longitudinal tire prior, a stiff coupling (time constant I_w v / (R^2 C_x Fz),
     a few ms) that a prior applied every other 10 ms update cannot hold: a small error of
-    the force estimate spun the wheel down in a few tenths of a second to a phantom lock,
+    the force estimate spun the wheel down within about a second to a phantom lock,
     where the prior stopped fitting and the force estimates ran away. A real tire's slip
     is a few per cent except under hard braking: the slip's sigma is ``rolling_slip_std``
     plus ``(T_b / T_lock)^2``, ``T_lock = R mu Fz`` the brake torque the tire cannot hold
