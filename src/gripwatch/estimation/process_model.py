@@ -730,6 +730,8 @@ def rolling_row(i, x, u, p, idx, val):
     is a few per cent except under hard braking: the slip's sigma is ``rolling_slip_std``
     plus ``(T_b / T_lock)^2``, ``T_lock = R mu Fz`` the brake torque the tire cannot hold
     (the prior's friction and normal force), so a wheel braked to its limit may lock.
+    Its limit: where the drive torque is not an input either (the paper's set), a driven
+    wheel that spins up (the unloaded inner front wheel of a hard turn) is held to rolling.
     """
     c, s, vxw, _ = _wheel_frame_velocity(i, x, u, p)
     xi = p[6 + i]
