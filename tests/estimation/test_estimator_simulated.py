@@ -157,3 +157,17 @@ def test_without_wheel_speeds_no_wheel_locks_that_is_not_locked(cars):
     assert phantom == 0.0 and fx < 6.0 and fy < 5.0, results
     phantom_off, fx_off, fy_off = results["off"]
     assert phantom_off > 0.1 and fx_off > 5 * fx and fy_off > 5 * fy, results
+
+
+def test_a_log_without_one_wheel_speed_rolls_that_wheel(run, cars):
+    """A log whose rear-right wheel-speed channel is missing: that wheel alone gets the
+    rolling pseudo-measurement, the other three keep their sensors."""
+    nominal, _ = cars
+    log, full, _ = run("lane-change", 0.5)
+    est = estimate(log.drop(columns=["omega_rr"]), nominal).frame
+    q = estimation_metrics(log, est, nominal)["quantities"]
+    q_full = estimation_metrics(log, full, nominal)["quantities"]
+    assert q["omega_rr"]["rmse"] < 3.0  # rad/s: held near rolling, not spun down
+    assert q["fx_rr"]["rmse_pct"] < 3.0  # (11 rad/s and 1.5 % without the rolling one)
+    for w in ("fl", "fr", "rl"):
+        assert q[f"omega_{w}"]["rmse"] < 2.0 * q_full[f"omega_{w}"]["rmse"] + 0.05
