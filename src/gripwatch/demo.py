@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gripwatch.model.params import load_vehicle
+from gripwatch.model.params import load_vehicle, static_wheel_loads
 from gripwatch.wheels import WHEEL_NAMES
 
 
@@ -60,6 +60,10 @@ def _peak_mu_summary(est, log) -> tuple[float, float, float]:
     return float(mus[i]), float(stds[i]), float(log[f"true_mu_{WHEEL_NAMES[i]}"].iloc[-1])
 
 
+COMPILE_WAIT = 300.0
+"""s, longest wait for the second process's compile (about 25 s on a 2-core machine)."""
+
+
 def compile_estimation() -> None:
     """Compile (or load from numba's disk cache) the estimator and the detector's kernels.
 
@@ -79,8 +83,8 @@ def compile_estimation() -> None:
     cols = {"t": np.arange(n) * 0.01, "steer": 0.0, "speed": speed, "yaw_rate": 0.0,
             "ax": 0.0, "ay": 0.0, "roll_rate": 0.0, "pitch_rate": 0.0,
             "true_vx": speed, "true_vy": 0.0, "true_roll": 0.0, "true_pitch": 0.0}
-    load = 0.25 * car.mass.total * 9.81
-    for w in WHEEL_NAMES:
+    loads = static_wheel_loads(car)
+    for w, load in zip(WHEEL_NAMES, loads, strict=True):
         cols.update({f"omega_{w}": speed / radius, f"drive_torque_{w}": 0.0,
                      f"brake_torque_{w}": 0.0, f"true_omega_{w}": speed / radius,
                      f"true_radius_{w}": radius, f"true_fx_{w}": 0.0, f"true_fy_{w}": 0.0,
@@ -109,7 +113,6 @@ def _compile_estimation_elsewhere() -> subprocess.Popen | None:
 def run_demo(out: str | Path = "demo-output", quiet: bool = False) -> str:
     """Run the demo into ``out``; returns the printed summary."""
     from gripwatch.detection.detector import detect, score_events, true_events
-    from gripwatch.detection.margins import static_wheel_loads
     from gripwatch.detection.thresholds import load_thresholds
     from gripwatch.estimation import estimate
     from gripwatch.estimation.metrics import estimation_metrics
@@ -137,7 +140,11 @@ def run_demo(out: str | Path = "demo-output", quiet: bool = False) -> str:
             warnings.simplefilter("ignore")  # a J-turn may end in a rollover: the log says so
             logs.append(simulate(run.maneuver, mu=run.mu, vehicle=truth_car, seed=run.seed))
     if compiling is not None:
-        compiling.wait()  # its failure costs only the time: this process compiles then
+        # its failure or a hang costs only the time: this process compiles what is missing
+        try:
+            compiling.wait(timeout=COMPILE_WAIT)
+        except subprocess.TimeoutExpired:
+            compiling.kill()
     for run, log in zip(RUNS, logs, strict=True):
         folder = out / run.name
         folder.mkdir(exist_ok=True)
