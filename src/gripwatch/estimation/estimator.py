@@ -216,20 +216,6 @@ class EstimatorTuning:
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
-def _wheel_velocity(i, x, steer, p):
-    """Wheel-centre velocity in the wheel's own frame (eq. 18-19 with the track width)."""
-    xi = p[6 + i]
-    yi = p[10 + i]
-    ub = x[S.VX] - yi * x[S.YAW_RATE]
-    vb = x[S.VY] + xi * x[S.YAW_RATE]
-    if i < 2:
-        c = math.cos(steer)
-        s = math.sin(steer)
-        return ub * c + vb * s, -ub * s + vb * c
-    return ub, vb
-
-
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _wheel_slip(i, x, cov, steer, p, omega_meas, omega_var, rad, rad_var):
     """Theoretical slips of wheel i (eq. 18-21 corrected) and their variances.
 
@@ -238,7 +224,7 @@ def _wheel_slip(i, x, cov, steer, p, omega_meas, omega_var, rad, rad_var):
     filter; its rolling radius ``rad`` is the free-rolling radius (see :func:`run_kernel`).
     """
     xi = p[6 + i]
-    vxw, vyw = _wheel_velocity(i, x, steer, p)
+    _, _, vxw, vyw = pm.wheel_frame_velocity(i, x, steer, p)
     io = S.OMEGA_FL + i
     if math.isnan(omega_meas):
         om = x[io]
@@ -451,7 +437,7 @@ def run_kernel(
             loaded = fz[i] > 0.2 * p_loads[P.FZ0_FL + i]
             if (dt > 0.0 and loaded and abs(fx) < cfg[C_FREE_ROLL] * fz[i]
                     and not math.isnan(om_meas) and om_meas > 1.0):
-                vxw, _ = _wheel_velocity(i, x, steer, p)
+                _, _, vxw, _ = pm.wheel_frame_velocity(i, x, steer, p)
                 if vxw > min_speed and abs(om_meas * radius_free[0, i] / vxw - 1.0) < 0.05:
                     # running mean over the free-rolling time so far, then a low pass
                     radius_free[1, i] = min(radius_free[1, i] + dt, cfg[C_RADIUS_TAU])

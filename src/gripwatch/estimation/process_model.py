@@ -700,12 +700,13 @@ def prior_sigma(i, prior_force, x, p, longitudinal=False):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
-def _wheel_frame_velocity(i, x, u, p):
+def wheel_frame_velocity(i, x, steer, p):
     """Wheel i's steer cosine and sine and its centre's velocity in its own frame:
-    ``(cos, sin, v_x, v_y)``, from the body's ``(vx - y_i r, vy + x_i r)``, eq. (18)-(19)."""
+    ``(cos, sin, v_x, v_y)`` (m/s), from the body's ``(vx - y_i r, vy + x_i r)`` rotated by
+    the road-wheel angle ``steer`` (rad, front wheels only), eq. (18)-(19) corrected."""
     if i < 2:
-        c = math.cos(u[0])
-        s = math.sin(u[0])
+        c = math.cos(steer)
+        s = math.sin(steer)
     else:
         c = 1.0
         s = 0.0
@@ -733,7 +734,7 @@ def rolling_row(i, x, u, p, idx, val):
     Its limit: where the drive torque is not an input either (the paper's set), a driven
     wheel that spins up (the unloaded inner front wheel of a hard turn) is held to rolling.
     """
-    c, s, vxw, _ = _wheel_frame_velocity(i, x, u, p)
+    c, s, vxw, _ = wheel_frame_velocity(i, x, u[0], p)
     xi = p[6 + i]
     yi = p[10 + i]
     radius = x[_RAD + i]
@@ -751,7 +752,7 @@ def rolling_row(i, x, u, p, idx, val):
     fz, _ = prior_fz(i, x, p)
     t_lock = radius * p[30 + i] * fz
     brake = u[5 + i] / t_lock
-    slip_std = p[60] + brake * brake
+    slip_std = p[60] + brake * brake  # p[60]: ROLLING_SLIP_STD
     v = math.sqrt(vxw * vxw + p[43] * p[43])
     return x[_OM + i] - vxw * inv_r, 5, slip_std * v * inv_r
 
@@ -841,7 +842,7 @@ def measurement_row(k, x, u, p, idx, val):
     # Tire priors.
     lateral = k < 14
     i = (k - 10) % 4
-    c, s, vxw, vyw = _wheel_frame_velocity(i, x, u, p)
+    c, s, vxw, vyw = wheel_frame_velocity(i, x, u[0], p)
     xi = p[6 + i]
     yi = p[10 + i]
     # d(vxw, vyw) / d(vx, vy, r)
