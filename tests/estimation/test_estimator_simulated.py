@@ -124,6 +124,27 @@ def test_braking_tells_the_mass_and_the_loads(run, cars):
         q[f"fz_{w}"]["rmse_pct"] for w in WHEELS) + 1.0
 
 
+def test_the_learnt_drag_keeps_the_sideslip_on_a_car_without_drag(cars):
+    """The filter's drag is the generic one until the longitudinal balance has learnt the
+    car's: on a car without aerodynamic drag a wrong road load is a steady v_x' error, which
+    in a turn the v_y r term of eq. (1) would absorb as sideslip (0.26 deg of bias here and
+    0.5 deg on the reference ramp steer with the generic drag kept)."""
+    nominal, truth = cars
+    log = simulation.simulate("ramp-steer", mu=0.5, vehicle=truth, seed=7,
+                              driver=simulation.DriverSettings(drag_area=0.0))
+    result = estimate(log, nominal)
+    est = result.frame
+    from gripwatch.estimation.process_model import ModelTuning
+
+    generic = ModelTuning().drag  # kg/m
+    assert result.info["drag_final"] < 0.5 * generic, result.info["drag_final"]
+    t = log["t"].to_numpy()
+    steady = t > 3.0
+    beta_true = np.degrees(np.arctan2(log["true_vy"], log["true_vx"]).to_numpy())
+    bias = np.mean(np.degrees(est["sideslip"].to_numpy())[steady] - beta_true[steady])
+    assert abs(bias) < 0.15, bias
+
+
 def test_constant_speed_leaves_the_mass_at_its_prior(run, cars):
     nominal, _ = cars
     _, est, _ = run("step-steer", 0.8)
