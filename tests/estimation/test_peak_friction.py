@@ -18,7 +18,7 @@ class Wheel:
         self.mus = pf.mu_grid(self.p)
         self.state = pf.new_peak_friction_state(self.p, 1)
         self.last = np.zeros(3)
-        self.scratch = np.empty(pf.N_BINS)
+        self.scratch = np.empty(pf.SCRATCH_SIZE)
 
     def feed(self, y, sx, sy, fz=4000.0, dt=0.04, slip_var=1e-6):
         fx = y * fz * (sx / max(np.hypot(sx, sy), 1e-12)) if (sx or sy) else 0.0
@@ -148,7 +148,7 @@ def run_reference(reference_log, name, tuning):
     mus = pf.mu_grid(p)
     state = pf.new_peak_friction_state(p)
     last = np.zeros((4, 3))
-    scratch = np.empty(pf.N_BINS)
+    scratch = np.empty(pf.SCRATCH_SIZE)
     cols = {c: d[c].to_numpy() for c in d.columns}
     t = cols["t"]
     period = p[pf.PF.UPDATE_PERIOD]

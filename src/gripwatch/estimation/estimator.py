@@ -789,7 +789,7 @@ class Estimator:
         self.mus = pf.mu_grid(self.pf_p)
         self.pf_state = pf.new_peak_friction_state(self.pf_p)
         self.pf_last_point = np.zeros((4, 3))
-        self.pf_scratch = np.empty(pf.N_BINS)
+        self.pf_scratch = np.empty(pf.SCRATCH_SIZE)
         self.pf_marg = np.zeros((3, 4, pf.N_MU))
         self.wheel_slip = np.zeros((5, 4))  # s_x, s_y, their variances, wheel speed
         self.rls_theta = np.zeros(4)

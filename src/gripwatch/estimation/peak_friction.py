@@ -160,6 +160,8 @@ are the lateral C and E (PCY1, PEY1) of real tires' property files in ``shared/d
 (1.48, -0.35), ``MagicFormula52`` (1.89, 0.46)."""
 N_SHAPES = SHAPES.shape[0]
 N_BINS = N_MU * N_SHAPES
+SCRATCH_SIZE = 5 * N_BINS
+"""Floats of the scratch array :func:`peak_friction_update` needs."""
 
 
 def magic_formula_shape(x: float, c: float, e: float) -> tuple[float, float]:
@@ -323,48 +325,50 @@ def new_peak_friction_state(p: np.ndarray, n_wheels: int = 4) -> np.ndarray:
     return state
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _magic_formula_table(x: float, s: int) -> tuple[float, float]:
+    """``(g, g')`` of Magic Formula row ``s`` (:func:`magic_formula_shape`) by cubic Hermite
+    interpolation of its table; flat past the peak like the brush (the fall-off is the
+    caller's allowance). Selects, not branches: loops over the bins vectorise."""
+    x_peak = SHAPES[s, 3]
+    h = x_peak / N_TABLE
+    u = min(x, x_peak) / h
+    i = min(int(u), N_TABLE - 1)
+    t = u - i
+    g0 = SHAPE_TABLE[s, i, 0]
+    d0 = SHAPE_TABLE[s, i, 1] * h
+    g1 = SHAPE_TABLE[s, i + 1, 0]
+    d1 = SHAPE_TABLE[s, i + 1, 1] * h
+    t2 = t * t
+    c2 = 3.0 * (g1 - g0) - 2.0 * d0 - d1
+    c3 = 2.0 * (g0 - g1) + d0 + d1
+    below = x < x_peak
+    g = g0 + t * d0 + t2 * c2 + t2 * t * c3 if below else 1.0
+    dg = (d0 + 2.0 * t * c2 + 3.0 * t2 * c3) / h if below else 0.0
+    return g, dg
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _brush_dugoff(x: float, a: float) -> tuple[float, float]:
+    """``(g, g')`` of ``a`` brush + ``(1 - a)`` Dugoff; selects, not branches."""
+    # Brush, parabolic pressure (Pacejka 2012, sec. 3.3): 1 - (1 - theta sigma)^3, theta sigma = x/3
+    brush = x < 3.0
+    gb = x - x * x / 3.0 + x * x * x / 27.0 if brush else 1.0
+    dgb = 1.0 - 2.0 * x / 3.0 + x * x / 9.0 if brush else 0.0
+    # Dugoff 1970: linear below half the friction, then 1 - 1/(4 x).
+    linear = x <= 0.5
+    gd = x if linear else 1.0 - 0.25 / x
+    dgd = 1.0 if linear else 0.25 / (x * x)
+    return a * gb + (1.0 - a) * gd, a * dgb + (1.0 - a) * dgd
+
+
 @njit(cache=True, error_model="numpy")
 def shape(x: float, s: int) -> tuple[float, float]:
     """Normalised force ``g(x)`` and its slope ``g'(x)`` of shape hypothesis ``s``
     (a row of :data:`SHAPES`)."""
-    brush_weight = SHAPES[s, 0]
-    if brush_weight < 0.0:
-        # the Magic Formula shape (:func:`magic_formula_shape`) by cubic Hermite
-        # interpolation of its table; flat past the peak like the brush (the fall-off is the
-        # caller's allowance)
-        x_peak = SHAPES[s, 3]
-        if x >= x_peak:
-            return 1.0, 0.0
-        h = x_peak / N_TABLE
-        u = x / h
-        i = min(int(u), N_TABLE - 1)
-        t = u - i
-        g0 = SHAPE_TABLE[s, i, 0]
-        d0 = SHAPE_TABLE[s, i, 1] * h
-        g1 = SHAPE_TABLE[s, i + 1, 0]
-        d1 = SHAPE_TABLE[s, i + 1, 1] * h
-        t2 = t * t
-        g = (g0 + t * d0 + t2 * (3.0 * (g1 - g0) - 2.0 * d0 - d1)
-             + t2 * t * (2.0 * (g0 - g1) + d0 + d1))
-        dg = (d0 + 2.0 * t * (3.0 * (g1 - g0) - 2.0 * d0 - d1)
-              + 3.0 * t2 * (2.0 * (g0 - g1) + d0 + d1)) / h
-        return g, dg
-    # Brush, parabolic pressure (Pacejka 2012, sec. 3.3): 1 - (1 - theta sigma)^3, theta sigma = x/3
-    if x < 3.0:
-        gb = x - x * x / 3.0 + x * x * x / 27.0
-        dgb = 1.0 - 2.0 * x / 3.0 + x * x / 9.0
-    else:
-        gb = 1.0
-        dgb = 0.0
-    # Dugoff 1970: linear below half the friction, then 1 - 1/(4 x).
-    if x <= 0.5:
-        gd = x
-        dgd = 1.0
-    else:
-        gd = 1.0 - 0.25 / x
-        dgd = 0.25 / (x * x)
-    a = brush_weight
-    return a * gb + (1.0 - a) * gd, a * dgb + (1.0 - a) * dgd
+    if SHAPES[s, 0] < 0.0:
+        return _magic_formula_table(x, s)
+    return _brush_dugoff(x, SHAPES[s, 0])
 
 
 @njit(cache=True, error_model="numpy")
@@ -448,6 +452,33 @@ def _stiffness_penalty(cx: float, cy: float, p: np.ndarray) -> float:
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz", "afn"})
+def _shape_pass(state, wheel, s, mus, load_factor, slip_x, slip_y, scratch):
+    """Of shape ``s``'s bins ``b``: e, x, g, g' into ``scratch[(1, 2, 3, 4) N_BINS + b]``.
+
+    One loop per kind of shape (the shape's branch hoisted out of it), so that it vectorises.
+    """
+    nb = N_BINS
+    o = s * N_MU
+    for k in range(N_MU):
+        b = o + k
+        ex = state[wheel, G.CX, b] * slip_x
+        ey = state[wheel, G.CY, b] * slip_y
+        e = max(np.sqrt(ex * ex + ey * ey), 1e-9)
+        scratch[nb + b] = e
+        scratch[2 * nb + b] = e / (mus[k] * load_factor)
+    if SHAPES[s, 0] < 0.0:
+        for k in range(N_MU):
+            b = o + k
+            scratch[3 * nb + b], scratch[4 * nb + b] = _magic_formula_table(
+                scratch[2 * nb + b], s)
+    else:
+        a = SHAPES[s, 0]
+        for k in range(N_MU):
+            b = o + k
+            scratch[3 * nb + b], scratch[4 * nb + b] = _brush_dugoff(scratch[2 * nb + b], a)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz", "afn"})
 def peak_friction_update(
     state: np.ndarray,
     wheel: int,
@@ -515,19 +546,31 @@ def peak_friction_update(
     last_point[0] = y
     last_point[1] = slip_x
     last_point[2] = slip_y
+    # Two passes over the bins, each free of branches so that it vectorises (one loop with
+    # the shape's branches inside ran at 57 ns per bin): the slip and the shape of each bin,
+    # then its likelihood and stiffness update. scratch: [0, nb) log likelihood, then e, x,
+    # g, g' per bin.
+    nb = N_BINS
     for s in range(N_SHAPES):
+        _shape_pass(state, wheel, s, mus, load_factor, slip_x, slip_y, scratch)
+    spw = p[PF.STIFFNESS_PRIOR_WEIGHT]
+    cx0 = p[PF.CX0]
+    cy0 = p[PF.CY0]
+    csx = p[PF.C_REL_STD] * cx0
+    csy = p[PF.C_REL_STD] * cy0
+    for s in range(N_SHAPES):
+        o = s * N_MU
         for k in range(N_MU):
-            b = s * N_MU + k
+            b = o + k
             mu = mus[k] * load_factor
+            e = scratch[nb + b]
+            x = scratch[2 * nb + b]
+            g = scratch[3 * nb + b]
+            dg = scratch[4 * nb + b]
             cx = state[wheel, G.CX, b]
             cy = state[wheel, G.CY, b]
             ex = cx * slip_x
             ey = cy * slip_y
-            e = np.sqrt(ex * ex + ey * ey)
-            if e < 1e-9:
-                e = 1e-9
-            x = e / mu
-            g, dg = shape(x, s)
             h = mu * g
             # d h / d c: dh/de = g'(x); de/dcx = cx sx^2 / e
             hx = dg * cx * sx2 / e
@@ -540,44 +583,37 @@ def peak_friction_update(
             dsx = dg * cx * ex / e
             dsy = dg * cy * ey / e
             var_s = dsx * dsx * vsx + dsy * dsy * vsy
-            xm = x if x < 1.0 else 1.0
+            xm = min(x, 1.0)
             var_m = (shape_err * mu * xm) ** 2
             S = var_y + var_z + var_c + var_s + var_m
             tau = (t_y * (var_y + var_c) + t_z * var_z + t_s * var_s + t_m * var_m) / S
-            weight = elapsed / tau
-            if weight > 1.0:
-                weight = 1.0
-            weight *= temper
-            r = y - h
+            weight = min(elapsed / tau, 1.0) * temper
+            rr = y - h
             # beyond the peak a real tire's force falls off: a deficit up to falloff*mu is free
-            if r < 0.0 and x > 1.5:
-                ramp = (x - 1.5) / 4.5
-                if ramp > 1.0:
-                    ramp = 1.0
-                r = r + falloff * mu * ramp
-                if r > 0.0:
-                    r = 0.0
-            scratch[b] = -0.5 * weight * r * r / S  # log likelihood
+            ramp = min((x - 1.5) / 4.5, 1.0)
+            r = min(rr + falloff * mu * ramp, 0.0) if (rr < 0.0 and x > 1.5) else rr
+            loglik = -0.5 * weight * r * r / S
             # stiffness update where the stiffness matters (the linear and bend region)
-            if x < 1.5 and (hx != 0.0 or hy != 0.0):
-                rr = y - h
-                kx = (pxx * hx + pxy * hy) / S
-                ky = (pxy * hx + pyy * hy) / S
-                cx_new = cx + kx * rr
-                cy_new = cy + ky * rr
-                cx_new = min(max(cx_new, c_min), c_max)
-                cy_new = min(max(cy_new, c_min), c_max)
-                # the prior of the stiffness, charged as the bin's stiffness moves (the
-                # innovation likelihood alone, without its normaliser, would let a bin buy
-                # any fit with an implausible stiffness)
-                scratch[b] -= p[PF.STIFFNESS_PRIOR_WEIGHT] * (
-                    _stiffness_penalty(cx_new, cy_new, p) - _stiffness_penalty(cx, cy, p))
-                state[wheel, G.CX, b] = cx_new
-                state[wheel, G.CY, b] = cy_new
-                # P - K S K'
-                state[wheel, G.PXX, b] = max(pxx - kx * kx * S, 1e-6)
-                state[wheel, G.PXY, b] = pxy - kx * ky * S
-                state[wheel, G.PYY, b] = max(pyy - ky * ky * S, 1e-6)
+            kx = (pxx * hx + pxy * hy) / S
+            ky = (pxy * hx + pyy * hy) / S
+            cx_new = min(max(cx + kx * rr, c_min), c_max)
+            cy_new = min(max(cy + ky * rr, c_min), c_max)
+            # the prior of the stiffness, charged as the bin's stiffness moves (the
+            # innovation likelihood alone, without its normaliser, would let a bin buy any
+            # fit with an implausible stiffness)
+            dxn = (cx_new - cx0) / csx
+            dyn = (cy_new - cy0) / csy
+            dxo = (cx - cx0) / csx
+            dyo = (cy - cy0) / csy
+            penalty = spw * 0.5 * ((dxn * dxn + dyn * dyn) - (dxo * dxo + dyo * dyo))
+            update = x < 1.5 and (hx != 0.0 or hy != 0.0)
+            scratch[b] = loglik - penalty if update else loglik
+            state[wheel, G.CX, b] = cx_new if update else cx
+            state[wheel, G.CY, b] = cy_new if update else cy
+            # P - K S K'
+            state[wheel, G.PXX, b] = max(pxx - kx * kx * S, 1e-6) if update else pxx
+            state[wheel, G.PXY, b] = pxy - kx * ky * S if update else pxy
+            state[wheel, G.PYY, b] = max(pyy - ky * ky * S, 1e-6) if update else pyy
     # Bayes: weight times likelihood (shifted by its largest log value), normalised
     mx = -1e300
     for b in range(N_BINS):
