@@ -110,6 +110,40 @@ def _compile_estimation_elsewhere() -> subprocess.Popen | None:
         return None
 
 
+def _render_run(folder: Path, log, est, events, thresholds, truth, metrics, scores,
+                title: str, vehicle_name: str) -> None:
+    """One run's figures (PNG and SVG) and HTML report: most of the demo's time once the
+    kernels are compiled, so :func:`run_demo` gives each run's to a worker process."""
+    import matplotlib.pyplot as plt
+
+    from gripwatch.report.figures import make_figures, save_figures
+    from gripwatch.report.html import write_report
+
+    figures = make_figures(log, est, events, thresholds, truth)
+    saved = save_figures(figures, folder / "figures", formats=("png", "svg"))
+    # the report embeds the PNGs just written (rendering the figures once more would cost a
+    # third of the demo's time)
+    pngs = {name: paths[0].read_bytes() for name, paths in saved.items()}
+    write_report(log, est, events, folder / "report.html", metrics=metrics, title=title,
+                 vehicle_name=vehicle_name, thresholds=thresholds, true_events=truth,
+                 scores=scores, figures=pngs)
+    for fig in figures.values():
+        plt.close(fig)
+
+
+def _render_pool():
+    """Two worker processes for :func:`_render_run` where there are two cores, else None."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from gripwatch.study.pool import available_cores
+
+    if available_cores() < 2:
+        return None
+    # spawn: a fresh interpreter, not a fork of one holding compiled code and BLAS threads
+    return ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn"))
+
+
 def run_demo(out: str | Path = "demo-output", quiet: bool = False) -> str:
     """Run the demo into ``out``; returns the printed summary."""
     from gripwatch.detection.detector import detect, score_events, true_events
@@ -117,8 +151,6 @@ def run_demo(out: str | Path = "demo-output", quiet: bool = False) -> str:
     from gripwatch.estimation import estimate
     from gripwatch.estimation.metrics import estimation_metrics
     from gripwatch.io import write_events, write_json, write_table
-    from gripwatch.report.figures import make_figures, save_figures
-    from gripwatch.report.html import write_report
     from gripwatch.simulation import perturbed_vehicle, simulate
 
     started = time.perf_counter()
@@ -145,39 +177,42 @@ def run_demo(out: str | Path = "demo-output", quiet: bool = False) -> str:
             compiling.wait(timeout=COMPILE_WAIT)
         except subprocess.TimeoutExpired:
             compiling.kill()
-    for run, log in zip(RUNS, logs, strict=True):
-        folder = out / run.name
-        folder.mkdir(exist_ok=True)
-        result = estimate(log, nominal, sensors="standard")
-        est = result.frame
-        events = detect(est, thresholds, static_loads=loads)
-        truth = true_events(log, static_loads=loads)  # the fixed definition of the truth
-        scores = score_events(events, truth)
-        metrics = estimation_metrics(log, est, nominal)
-        metrics["events"] = scores
-        write_table(log, folder / "log.csv")
-        write_table(est, folder / "estimate.csv")
-        write_events(events, folder / "events.jsonl")
-        write_json(metrics, folder / "metrics.json")
-        figures = make_figures(log, est, events, thresholds, truth)
-        saved = save_figures(figures, folder / "figures", formats=("png", "svg"))
-        # the report embeds the PNGs just written (rendering the figures once more would
-        # cost a third of the demo's time)
-        pngs = {name: paths[0].read_bytes() for name, paths in saved.items()}
-        write_report(log, est, events, folder / "report.html", metrics=metrics,
-                     title=f"gripwatch demo: {run.name}", vehicle_name=nominal.name,
-                     thresholds=thresholds, true_events=truth, scores=scores, figures=pngs)
-        import matplotlib.pyplot as plt
-
-        for fig in figures.values():
-            plt.close(fig)
-        mu_hat, mu_std, mu_true = _peak_mu_summary(est, log)
-        kinds = sorted({e.kind for e in events})
-        counts = ", ".join(f"{SHORT[k]} {sum(e.kind == k for e in events)}" for k in kinds)
-        totals = scores["total"]
-        rows.append((run.name, mu_true, mu_hat, mu_std, counts or "none", totals))
-        summary[run.name] = {"mu_true": mu_true, "mu_estimate": mu_hat, "mu_std": mu_std,
-                             "events": len(events), "kinds": kinds, "scores": totals}
+    pool = _render_pool()
+    rendering = []
+    try:
+        for run, log in zip(RUNS, logs, strict=True):
+            folder = out / run.name
+            folder.mkdir(exist_ok=True)
+            result = estimate(log, nominal, sensors="standard")
+            est = result.frame
+            events = detect(est, thresholds, static_loads=loads)
+            truth = true_events(log, static_loads=loads)  # the fixed definition of the truth
+            scores = score_events(events, truth)
+            metrics = estimation_metrics(log, est, nominal)
+            metrics["events"] = scores
+            write_table(log, folder / "log.csv")
+            write_table(est, folder / "estimate.csv")
+            write_events(events, folder / "events.jsonl")
+            write_json(metrics, folder / "metrics.json")
+            job = (folder, log, est, events, thresholds, truth, metrics, scores,
+                   f"gripwatch demo: {run.name}", nominal.name)
+            if pool is None:
+                _render_run(*job)
+            else:
+                rendering.append(pool.submit(_render_run, *job))
+            mu_hat, mu_std, mu_true = _peak_mu_summary(est, log)
+            kinds = sorted({e.kind for e in events})
+            counts = ", ".join(f"{SHORT[k]} {sum(e.kind == k for e in events)}"
+                               for k in kinds)
+            totals = scores["total"]
+            rows.append((run.name, mu_true, mu_hat, mu_std, counts or "none", totals))
+            summary[run.name] = {"mu_true": mu_true, "mu_estimate": mu_hat, "mu_std": mu_std,
+                                 "events": len(events), "kinds": kinds, "scores": totals}
+        for job in rendering:
+            job.result()  # a worker's failure is raised here
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
     elapsed = time.perf_counter() - started
     write_json(summary, out / "summary.json")
     lines = [f"gripwatch demo: Table 1 car; the estimator has the nominal car, the truth is"

@@ -76,6 +76,10 @@ def test_save_png_and_svg(tmp_path, figs):
         text = svg.read_text()
         assert "<svg" in text and len(text) > 10_000, name
     assert not list((tmp_path / "out").glob(".*tmp*"))  # atomic: no leftovers
+    # the layout is computed for the first format and kept for the others; the figure gets
+    # its own layout engine back
+    for name in ("fz", "events"):
+        assert type(figs[name].get_layout_engine()).__name__ == "ConstrainedLayoutEngine"
 
 
 def test_bad_component():

@@ -445,11 +445,17 @@ def save_figure(fig: Figure, stem: str | Path, formats: Sequence[str] = ("png", 
 
     stem = Path(stem)
     out = []
-    for fmt in formats:
-        path = stem.with_name(f"{stem.name}.{fmt}")
-        with atomic_output(path) as tmp:
-            fig.savefig(tmp, format=fmt, dpi=dpi)
-        out.append(path)
+    engine = fig.get_layout_engine()
+    try:
+        for fmt in formats:
+            path = stem.with_name(f"{stem.name}.{fmt}")
+            with atomic_output(path) as tmp:
+                fig.savefig(tmp, format=fmt, dpi=dpi)
+            out.append(path)
+            # the constrained layout is a third of a save: lay out once, keep it for the rest
+            fig.set_layout_engine("none")
+    finally:
+        fig.set_layout_engine(engine)
     return out
 
 
