@@ -110,29 +110,22 @@ def _compile_estimation_elsewhere() -> subprocess.Popen | None:
         return None
 
 
-def _render_run(folder: Path, log, est, events, thresholds, truth, metrics, scores,
-                title: str, vehicle_name: str) -> None:
-    """One run's figures (PNG and SVG) and HTML report: most of the demo's time once the
-    kernels are compiled, so :func:`run_demo` gives each run's to a worker process."""
+def _render_figure(name: str, folder: Path, log, est, events, thresholds, truth) -> bytes:
+    """One figure of a run as PNG and SVG; returns the PNG. The figures are most of the
+    demo's time once the kernels are compiled, so :func:`run_demo` shares them out among
+    worker processes."""
     import matplotlib.pyplot as plt
 
-    from gripwatch.report.figures import make_figures, save_figures
-    from gripwatch.report.html import write_report
+    from gripwatch.report.figures import make_figure, save_figure
 
-    figures = make_figures(log, est, events, thresholds, truth)
-    saved = save_figures(figures, folder / "figures", formats=("png", "svg"))
-    # the report embeds the PNGs just written (rendering the figures once more would cost a
-    # third of the demo's time)
-    pngs = {name: paths[0].read_bytes() for name, paths in saved.items()}
-    write_report(log, est, events, folder / "report.html", metrics=metrics, title=title,
-                 vehicle_name=vehicle_name, thresholds=thresholds, true_events=truth,
-                 scores=scores, figures=pngs)
-    for fig in figures.values():
-        plt.close(fig)
+    fig = make_figure(name, log, est, events, thresholds, truth)
+    png, _ = save_figure(fig, folder / "figures" / name, formats=("png", "svg"))
+    plt.close(fig)
+    return png.read_bytes()
 
 
 def _render_pool():
-    """Two worker processes for :func:`_render_run` where there are two cores, else None."""
+    """Two worker processes for :func:`_render_figure` where there are two cores, else None."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -151,6 +144,8 @@ def run_demo(out: str | Path = "demo-output", quiet: bool = False) -> str:
     from gripwatch.estimation import estimate
     from gripwatch.estimation.metrics import estimation_metrics
     from gripwatch.io import write_events, write_json, write_table
+    from gripwatch.report.figures import FIGURE_NAMES
+    from gripwatch.report.html import write_report
     from gripwatch.simulation import perturbed_vehicle, simulate
 
     started = time.perf_counter()
@@ -194,12 +189,18 @@ def run_demo(out: str | Path = "demo-output", quiet: bool = False) -> str:
             write_table(est, folder / "estimate.csv")
             write_events(events, folder / "events.jsonl")
             write_json(metrics, folder / "metrics.json")
-            job = (folder, log, est, events, thresholds, truth, metrics, scores,
-                   f"gripwatch demo: {run.name}", nominal.name)
+            (folder / "figures").mkdir(exist_ok=True)
+            job = (folder, log, est, events, thresholds, truth)
             if pool is None:
-                _render_run(*job)
+                figures = {name: _render_figure(name, *job) for name in FIGURE_NAMES}
             else:
-                rendering.append(pool.submit(_render_run, *job))
+                figures = {name: pool.submit(_render_figure, name, *job)
+                           for name in FIGURE_NAMES}
+            report = (log, est, events, folder / "report.html")
+            report_options = dict(metrics=metrics, title=f"gripwatch demo: {run.name}",
+                                  vehicle_name=nominal.name, thresholds=thresholds,
+                                  true_events=truth, scores=scores)
+            rendering.append((figures, report, report_options))
             mu_hat, mu_std, mu_true = _peak_mu_summary(est, log)
             kinds = sorted({e.kind for e in events})
             counts = ", ".join(f"{SHORT[k]} {sum(e.kind == k for e in events)}"
@@ -208,8 +209,11 @@ def run_demo(out: str | Path = "demo-output", quiet: bool = False) -> str:
             rows.append((run.name, mu_true, mu_hat, mu_std, counts or "none", totals))
             summary[run.name] = {"mu_true": mu_true, "mu_estimate": mu_hat, "mu_std": mu_std,
                                  "events": len(events), "kinds": kinds, "scores": totals}
-        for job in rendering:
-            job.result()  # a worker's failure is raised here
+        for figures, report, report_options in rendering:
+            # a worker's failure is raised here; the report embeds the PNGs just written
+            pngs = {name: fig if isinstance(fig, bytes) else fig.result()
+                    for name, fig in figures.items()}
+            write_report(*report, figures=pngs, **report_options)
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)

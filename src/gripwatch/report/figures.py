@@ -424,18 +424,27 @@ def events_figure(est, events: Sequence, log=None, thresholds=None, true_events=
 # --- all figures, saving -----------------------------------------------------------------------
 
 
+def make_figure(name: str, log, est, events: Sequence = (), thresholds=None,
+                true_events: Sequence | None = None) -> Figure:
+    """One of the figures (a)-(g) by name (:data:`FIGURE_NAMES`). ``log`` may be None."""
+    if name == "attitude":
+        return attitude_figure(log, est)
+    if name == "velocities":
+        return velocity_figure(log, est)
+    if name in ("fx", "fy", "fz"):
+        return wheel_force_figure(log, est, name)
+    if name == "friction":
+        return friction_figure(log, est)
+    if name == "events":
+        return events_figure(est, events, log, thresholds, true_events)
+    raise ValueError(f"no figure {name!r}; the figures are {', '.join(FIGURE_NAMES)}")
+
+
 def make_figures(log, est, events: Sequence = (), thresholds=None,
                  true_events: Sequence | None = None) -> dict[str, Figure]:
     """All figures (a)-(g) by name (:data:`FIGURE_NAMES`). ``log`` may be None."""
-    return {
-        "attitude": attitude_figure(log, est),
-        "velocities": velocity_figure(log, est),
-        "fx": wheel_force_figure(log, est, "fx"),
-        "fy": wheel_force_figure(log, est, "fy"),
-        "fz": wheel_force_figure(log, est, "fz"),
-        "friction": friction_figure(log, est),
-        "events": events_figure(est, events, log, thresholds, true_events),
-    }
+    return {name: make_figure(name, log, est, events, thresholds, true_events)
+            for name in FIGURE_NAMES}
 
 
 def save_figure(fig: Figure, stem: str | Path, formats: Sequence[str] = ("png", "svg"),
