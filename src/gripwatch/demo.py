@@ -61,7 +61,7 @@ def _peak_mu_summary(est, log) -> tuple[float, float, float]:
 
 
 COMPILE_WAIT = 300.0
-"""s, longest wait for the second process's compile (about 25 s on a 2-core machine)."""
+"""s, longest wait for the second process's compile (25-34 s on a 2-core machine)."""
 
 
 def compile_estimation() -> None:

@@ -120,10 +120,13 @@ def _jacobian_pattern() -> np.ndarray:
     p = np.abs(rng.normal(size=pm.N_PARAMS)) + 0.5
     p[pm.P.EFFECTIVE_RADIUS] = -1.0
     mask = np.zeros((N_STATES, N_STATES), dtype=bool)
+    # the plain-Python twin: compiling the dense jacobian for this alone cost the first run
+    # after an install 0.7 s more
+    jacobian = _pure_python(pm.jacobian)
     for _ in range(4):
         x = rng.normal(size=N_STATES)
         u = rng.normal(size=N_INPUTS)
-        mask |= pm.jacobian(x, u, p) != 0.0
+        mask |= jacobian(x, u, p) != 0.0
     return mask
 
 
