@@ -130,6 +130,30 @@ def test_mass_stays_nominal_at_constant_speed():
     assert rls.mass_std(ms, mp) == 0.08 * M0
 
 
+def test_the_drag_follows_a_change_of_road_load():
+    """The drag stands for the whole road load (wind, grade): a step from 0.3 to 0.8 kg/m at
+    constant speed (a headwind, or 0.6 % of grade) is followed within 20 s; learnt once and
+    frozen (no random walk) it would still read the average of the two."""
+    t = np.arange(0.0, 120.0, 0.01)
+    first = _balance_log(M0, 0.3, lambda t: 0.0 * t, t)
+    second = _balance_log(M0, 0.8, lambda t: 0.0 * t, t)
+    later = t >= 60.0
+    ax, v, omega, drive, brake = (np.where(later if a.ndim == 1 else later[:, None], b, a)
+                                  for a, b in zip(first, second, strict=True))
+    for walk, close in ((0.01, True), (0.0, False)):
+        mp = rls.pack_mass_params(M0, IW, C0, drag_random_walk=walk)
+        ms = np.empty(rls.N_MASS_STATE)
+        rls.mass_reset(ms, mp)
+        at_80 = None
+        for k in range(len(t)):
+            rls.mass_update(ms, mp, t[k], omega[k], drive[k], brake[k], RADIUS, 0.0, 0.0,
+                            ax[k], v[k])
+            if at_80 is None and t[k] >= 80.0:
+                at_80 = ms[rls.ME_C]
+        assert (abs(at_80 - 0.8) < 0.05) == close, (walk, at_80)
+        assert ms[rls.ME_M] == M0  # constant speed: the mass is not touched
+
+
 def test_a_locked_wheel_gives_no_sample_and_the_mass_is_clamped():
     t = np.arange(0.0, 6.0, 0.01)
     ax, v, omega, drive, brake = _balance_log(1.6 * M0, 0.4, braking_then_cruise, t)

@@ -88,8 +88,8 @@ N_MASS_STATE = 21
 # parameters of the mass estimator (float64, N_MASS_PARAMS)
 (MP_M0, MP_SIGMA_M0, MP_C0, MP_SIGMA_C0, MP_TAU_LP, MP_TAU_CORR, MP_SIGMA_F0, MP_SIGMA_F_REL,
  MP_CLAMP, MP_Q_REL, MP_C_MAX, MP_WHEEL_INERTIA, MP_MIN_SPEED, MP_MIN_ROLL, MP_TORQUE_REL,
- MP_MIN_AX) = range(16)
-N_MASS_PARAMS = 16
+ MP_MIN_AX, MP_Q_DRAG) = range(17)
+N_MASS_PARAMS = 17
 
 
 def pack_mass_params(nominal_mass: float, wheel_inertia: float, drag0: float, *,
@@ -98,7 +98,8 @@ def pack_mass_params(nominal_mass: float, wheel_inertia: float, drag0: float, *,
                      force_noise: float = 100.0, force_noise_rel: float = 0.03,
                      clamp: float = 0.25, random_walk_rel: float = 0.0003,
                      drag_max: float = 2.0, min_speed: float = 3.0, min_rolling: float = 0.2,
-                     torque_rel_std: float = 0.02, min_accel: float = 1.0) -> np.ndarray:
+                     torque_rel_std: float = 0.02, min_accel: float = 1.0,
+                     drag_random_walk: float = 0.01) -> np.ndarray:
     """Parameters of :func:`mass_update` (SI).
 
     ``prior_rel_std`` one-sigma of the prior on the mass, as a share of ``nominal_mass`` (a
@@ -117,6 +118,9 @@ def pack_mass_params(nominal_mass: float, wheel_inertia: float, drag0: float, *,
     ``min_accel`` m/s^2: only a sample whose filtered |a_x| reaches it informs the mass
     (below, the accelerometer's bias, a few hundredths of m/s^2, and the unmodelled
     resistances would be a large share of m a_x); the others inform the drag alone.
+    ``drag_random_walk`` kg/m per sqrt(s): the road load the drag stands for changes with the
+    wind and the road (1 % of grade at 80 km/h is 0.4 kg/m for a 2 t car), so the drag is
+    a random walk, not a constant learnt once.
     """
     mp = np.empty(N_MASS_PARAMS)
     mp[MP_M0] = nominal_mass
@@ -135,6 +139,7 @@ def pack_mass_params(nominal_mass: float, wheel_inertia: float, drag0: float, *,
     mp[MP_MIN_ROLL] = min_rolling
     mp[MP_TORQUE_REL] = torque_rel_std
     mp[MP_MIN_AX] = min_accel
+    mp[MP_Q_DRAG] = drag_random_walk
     return mp
 
 
@@ -163,7 +168,7 @@ def mass_update(ms: np.ndarray, mp: np.ndarray, t: float, omega: np.ndarray,
     ``vx`` the filter's speed. A sample with a missing value, at low speed or with a locked
     wheel breaks the filtered history: it restarts there and is used after ``3 lowpass`` s.
     The weighted RLS (weight ``dt / correlation_time``) with a prior is eq. (24)-(26) for a
-    two-parameter theta without forgetting, plus a slow random walk of the mass.
+    two-parameter theta without forgetting, plus random walks of the mass (slow) and the drag.
     """
     ok = not (math.isnan(ax) or math.isnan(vx)) and vx > mp[MP_MIN_SPEED]
     if ok:
@@ -216,8 +221,9 @@ def mass_update(ms: np.ndarray, mp: np.ndarray, t: float, omega: np.ndarray,
         ms[ME_OM_RAW + i] = omega[i]
         y -= iw * step / h / radius[i] * c  # eq. (7), wheel inertia part
     ms[ME_WARM] += h
-    # slow random walk of the mass (a load change between stops)
+    # random walks: the mass slowly (a load change between stops), the drag faster (wind, grade)
     ms[ME_P00] = min(ms[ME_P00] + (mp[MP_Q_REL] * mp[MP_M0]) ** 2 * h, mp[MP_SIGMA_M0] ** 2)
+    ms[ME_P11] = min(ms[ME_P11] + mp[MP_Q_DRAG] ** 2 * h, mp[MP_SIGMA_C0] ** 2)
     if ms[ME_WARM] < 3.0 * mp[MP_TAU_LP]:
         return False
     phi0 = ms[ME_AX]
