@@ -259,3 +259,67 @@ def test_steady_cornering_load_transfer_matches_the_moment_balance(vehicle):
                                                                   + end["true_fz_rl"]))
     assert end["true_ay"] > 3.0
     assert transfer == pytest.approx(moment / g.track_width_front, rel=0.01)
+
+
+def test_a_grade_takes_m_g_sin_theta_and_shifts_load_to_the_rear(vehicle):
+    """Cruising up a 4 % grade: the tires push m g sin(theta) more (plus m times the small
+    difference in acceleration), the accelerometer (gravity removed, as the spec has it)
+    reads no more than that acceleration, and the load moves to the rear axle as the
+    whole-car pitch moment balance says (as for cornering: Gillespie 1992, ch. 6)."""
+    from gripwatch.model.params import GRAVITY
+
+    runs = {}
+    for grade in (0.0, 0.04):
+        frame = simulate("brake", mu=0.8, vehicle=vehicle, noise=False, start=8.0,
+                         road=Road.uniform(0.8).with_grade(grade))
+        cruise = (frame["t"] > 5.0) & (frame["t"] < 8.0)
+        runs[grade] = {
+            "fx": sum(frame[f"true_fx_{w}"] for w in WHEEL_NAMES)[cruise].mean(),
+            "ax": frame["true_ax"][cruise].mean(),
+            "ax_log": frame["ax"][cruise].mean(),
+            "rear": (frame["true_fz_rl"] + frame["true_fz_rr"])[cruise].mean(),
+            "pitch": frame["true_pitch"][cruise].mean(),
+        }
+    flat, up = runs[0.0], runs[0.04]
+    m = vehicle.mass.total
+    weight_along = m * GRAVITY * 0.04 / math.sqrt(1.0 + 0.04**2)
+    expected = weight_along + m * (up["ax"] - flat["ax"])
+    assert up["fx"] - flat["fx"] == pytest.approx(expected, rel=0.01)
+    assert abs(up["ax_log"] - up["ax"]) < 1e-9  # no gravity in the logged acceleration
+    # (sum Fz_rear - its flat value) L = (m_b H_b + m_u R_l) a - m_b g h d(sin pitch), with
+    # a the extra tire force per unit mass (gravity and inertia act together at the CGs)
+    fz = static_wheel_loads(vehicle)
+    loaded_radius = vehicle.tire.unloaded_radius - fz.mean() / vehicle.tire.vertical_stiffness
+    m_b = vehicle.mass.sprung
+    m_u = 2 * (vehicle.mass.unsprung_front + vehicle.mass.unsprung_rear)
+    h = vehicle.geometry.cg_height_front
+    a = (up["fx"] - flat["fx"]) / m
+    moment = ((m_b * (h + loaded_radius) + m_u * loaded_radius) * a
+              - m_b * GRAVITY * h * (math.sin(up["pitch"]) - math.sin(flat["pitch"])))
+    assert up["pitch"] < flat["pitch"]  # nose up
+    assert up["rear"] - flat["rear"] == pytest.approx(moment / vehicle.geometry.wheelbase,
+                                                      rel=0.01)
+
+
+def test_turning_on_a_grade_sees_gravity_across_the_car(vehicle):
+    """Heading across the slope (yaw 90 deg from uphill), gravity's share along the road is
+    lateral: a car going straight needs m g sin(theta) of lateral tire force."""
+    from gripwatch.model.dynamics import pack_vehicle, rhs
+
+    vp, wp = pack_vehicle(vehicle)
+    tires = tire_coefficients(vehicle)
+    aux = np.zeros((N_AUX, 4))
+    x = np.zeros(len(S))
+    x[S.VX] = 20.0
+    x[S.YAW] = math.pi / 2
+    for i in range(4):
+        x[S.OMEGA_FL + i] = 20.0 / vehicle.tire.unloaded_radius
+    u = np.zeros(N_INPUTS)
+    flat = rhs(x, u, vp, wp, tires, Road.uniform(0.8).pack(), aux)
+    slope = rhs(x, u, vp, wp, tires, Road.uniform(0.8).with_grade(0.04).pack(), aux)
+    from gripwatch.model.params import GRAVITY
+
+    g_along = GRAVITY * 0.04 / math.sqrt(1.0 + 0.04**2)
+    # facing +Y, the downhill (-X) direction is the car's right: it is pushed to -y
+    assert slope[S.VY] - flat[S.VY] == pytest.approx(g_along, rel=1e-9)
+    assert slope[S.VX] - flat[S.VX] == pytest.approx(0.0, abs=1e-9)

@@ -67,7 +67,7 @@ from gripwatch.model.state import (
     U,
 )
 from gripwatch.scenarios import road as _road
-from gripwatch.scenarios.road import road_height, road_mu
+from gripwatch.scenarios.road import road_grade, road_height, road_mu
 from gripwatch.tire import dispatch as _dispatch
 from gripwatch.tire import dugoff as _dugoff
 from gripwatch.tire import kinds as _kinds
@@ -330,9 +330,18 @@ def rhs_into(x, u, vp, wp, tires, road, aux, xdot):
     ax = (sum_fx_b - drag) / m  # acceleration of the CG, vehicle frame, gravity-free
     ay = sum_fy_b / m
 
-    # The unsprung masses' own inertia forces act at the wheel centres, h below the CG.
+    # The unsprung masses' own inertia forces act at the wheel centres, h below the CG
+    # (on a grade, with gravity's share along the road: the external forces per unit mass).
     pitch_ground += ax * unsprung_moment_arm
     roll_ground -= ay * unsprung_moment_arm
+
+    # A road grade: gravity's component along the road, -m g sin(theta) in the earth X, acts
+    # at the CG (no moment about it); in the vehicle frame it has a share on each axis.
+    # Its normal share, cos(theta), is left at 1 (0.08 % of the load at 4 %).
+    g_along = vp[VP.GRAVITY] * road_grade(road)
+    if g_along != 0.0:
+        ax -= g_along * cpsi
+        ay += g_along * spsi
 
     xdot[S.X] = vx * cpsi - vy * spsi
     xdot[S.Y] = vx * spsi + vy * cpsi

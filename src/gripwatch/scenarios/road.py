@@ -12,6 +12,10 @@ Friction, in order of precedence:
 
 Height: flat, or one half-cosine bump of ``bump_height`` over ``bump_length`` starting at
 ``bump_x`` (a speed bump or a pothole when the height is negative).
+
+Grade: a constant slope ``grade`` = dz/dX of the whole road (0.04: 4 % uphill in +X). It
+enters the car's equations as gravity's component along the road (``road_grade``); the
+bump's height stays measured from the sloped plane.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ class R(IntEnum):
     BUMP_X = 7
     BUMP_LENGTH = 8
     BUMP_HEIGHT = 9
+    GRADE = 10
 
 
 N_ROAD = len(R)
@@ -54,6 +59,7 @@ class Road:
     bump_x: float = math.inf
     bump_length: float = 1.0
     bump_height: float = 0.0
+    grade: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("mu", "mu_left", "mu_right", "mu_after"):
@@ -62,6 +68,8 @@ class Road:
                 raise ValueError(f"road {name} must be in (0, 2], got {value}")
         if self.bump_length <= 0.0:
             raise ValueError(f"road bump_length must be positive, got {self.bump_length}")
+        if not abs(self.grade) <= 0.3:
+            raise ValueError(f"road grade (dz/dX) must be within +-0.3, got {self.grade}")
 
     @classmethod
     def uniform(cls, mu: float) -> Road:
@@ -81,6 +89,9 @@ class Road:
         return Road(**{**self.__dict__, "bump_x": x, "bump_length": length,
                        "bump_height": height})
 
+    def with_grade(self, grade: float) -> Road:
+        return Road(**{**self.__dict__, "grade": grade})
+
     def pack(self) -> np.ndarray:
         out = np.zeros(N_ROAD)
         out[R.MU] = self.mu
@@ -93,6 +104,7 @@ class Road:
         out[R.BUMP_X] = self.bump_x
         out[R.BUMP_LENGTH] = self.bump_length
         out[R.BUMP_HEIGHT] = self.bump_height
+        out[R.GRADE] = self.grade
         return out
 
 
@@ -119,3 +131,10 @@ def road_height(x, road):
     height = road[R.BUMP_HEIGHT]
     slope = math.pi * height / length * math.sin(phase)
     return 0.5 * height * (1.0 - math.cos(phase)), slope
+
+
+@njit(cache=True)
+def road_grade(road):
+    """sin of the road's inclination (uphill in +X positive): gravity's share along it."""
+    grade = road[R.GRADE]
+    return grade / math.sqrt(1.0 + grade * grade)
