@@ -137,13 +137,38 @@ def test_the_learnt_drag_keeps_the_sideslip_on_a_car_without_drag(cars):
     from gripwatch.estimation.process_model import ModelTuning
 
     generic = ModelTuning().drag  # kg/m
-    # no aerodynamic drag: what is learnt is the tires' rolling resistance, lumped in
-    assert result.info["drag_final"] < 0.75 * generic, result.info["drag_final"]
+    # the road load learnt at the log's speed (drag and road force together: at one speed
+    # they are one number) is well below the generic drag's; what is left of it is the
+    # tires' rolling resistance
+    v2 = log["true_vx"].iloc[-1] ** 2
+    load = result.info["drag_final"] * v2 + result.info["road_force_final"]
+    assert load < 0.75 * generic * v2, (load, generic * v2)
     t = log["t"].to_numpy()
     steady = t > 3.0
     beta_true = np.degrees(np.arctan2(log["true_vy"], log["true_vx"]).to_numpy())
     bias = np.mean(np.degrees(est["sideslip"].to_numpy())[steady] - beta_true[steady])
     assert abs(bias) < 0.15, bias
+
+
+@pytest.mark.parametrize("grade", [0.04, -0.04])
+def test_braking_on_a_grade_tells_the_road_force_and_the_mass(cars, grade):
+    """On a 4 % grade the logged a_x (gravity removed) differs from the tires' force per
+    unit mass by g sin(theta): the longitudinal balance learns it as the road force f_0,
+    the filter's v_x' and a_x use it, and the mass from the braking stays right (without
+    f_0 it read 0.89-1.12 times the nominal on these logs, truth 1.05)."""
+    from gripwatch.model.params import GRAVITY
+    from gripwatch.scenarios.road import Road
+
+    nominal, truth = cars
+    log = simulation.simulate("brake", mu=0.8, vehicle=truth, seed=7,
+                              road=Road.uniform(0.8).with_grade(grade))
+    result = estimate(log, nominal)
+    weight_along = truth.mass.total * GRAVITY * grade / np.sqrt(1.0 + grade**2)
+    assert result.info["road_force_final"] == pytest.approx(weight_along, rel=0.2)
+    assert abs(result.info["mass_final"] / truth.mass.total - 1.0) < 0.025
+    q = estimation_metrics(log, result.frame, nominal)["quantities"]
+    for w in WHEELS:
+        assert q[f"fz_{w}"]["rmse_pct"] < 5.0, (w, q[f"fz_{w}"])
 
 
 def test_constant_speed_leaves_the_mass_at_its_prior(run, cars):

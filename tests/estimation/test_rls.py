@@ -130,18 +130,21 @@ def test_mass_stays_nominal_at_constant_speed():
     assert rls.mass_std(ms, mp) == 0.08 * M0
 
 
-def test_the_drag_follows_a_change_of_road_load():
-    """The drag stands for the whole road load (wind, grade): a step from 0.3 to 0.8 kg/m at
-    constant speed (a headwind, or 0.6 % of grade) is followed within 20 s; learnt once and
-    frozen (no random walk) it would still read the average of the two."""
+def test_the_road_load_follows_a_change():
+    """The drag and the road force stand for the whole road load (wind, grade): a step from
+    0.3 to 0.8 kg/m of drag at constant speed (a headwind, or 1.5 % of grade) is followed
+    within 20 s; learnt once and frozen (no random walks) it would still read about the
+    average of the two."""
     t = np.arange(0.0, 120.0, 0.01)
     first = _balance_log(M0, 0.3, lambda t: 0.0 * t, t)
     second = _balance_log(M0, 0.8, lambda t: 0.0 * t, t)
     later = t >= 60.0
     ax, v, omega, drive, brake = (np.where(later if a.ndim == 1 else later[:, None], b, a)
                                   for a, b in zip(first, second, strict=True))
-    for walk, close in ((0.01, True), (0.0, False)):
-        mp = rls.pack_mass_params(M0, IW, C0, drag_random_walk=walk)
+    true_load = 0.8 * v[-1] ** 2
+    for walks, close in (((0.01, 0.003), True), ((0.0, 0.0), False)):
+        mp = rls.pack_mass_params(M0, IW, C0, drag_random_walk=walks[0],
+                                  road_force_random_walk=walks[1])
         ms = np.empty(rls.N_MASS_STATE)
         rls.mass_reset(ms, mp)
         at_80 = None
@@ -149,8 +152,8 @@ def test_the_drag_follows_a_change_of_road_load():
             rls.mass_update(ms, mp, t[k], omega[k], drive[k], brake[k], RADIUS, 0.0, 0.0,
                             ax[k], v[k])
             if at_80 is None and t[k] >= 80.0:
-                at_80 = ms[rls.ME_C]
-        assert (abs(at_80 - 0.8) < 0.05) == close, (walk, at_80)
+                at_80 = ms[rls.ME_C] * v[k] ** 2 + ms[rls.ME_F0]
+        assert (abs(at_80 / true_load - 1.0) < 0.05) == close, (walks, at_80, true_load)
         assert ms[rls.ME_M] == M0  # constant speed: the mass is not touched
 
 
@@ -163,4 +166,5 @@ def test_a_locked_wheel_gives_no_sample_and_the_mass_is_clamped():
     ms, used = _run_mass(t, ax, v, locked, drive, brake, mp)
     assert used == 0 and ms[rls.ME_M] == M0
     ms, used = _run_mass(t, ax, v, omega, drive, brake, mp)
-    assert ms[rls.ME_M] == 1.25 * M0
+    # held at the clamp (the road force takes a little of what the mass cannot)
+    assert 1.24 * M0 < ms[rls.ME_M] <= 1.25 * M0

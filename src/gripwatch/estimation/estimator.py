@@ -49,7 +49,7 @@ Departures from the paper:
   and static loads; the unsprung masses are kept, the sprung mass takes the difference, and
   the static loads scale with the mass (the extra load at the CG). Its sigma includes the
   logged torques' scale error (``torque_rel_std``) and enters each ``fz_XX_std``. With
-  ``"filter"`` the learnt drag coefficient replaces the filter's generic one too;
+  ``"filter"`` the learnt drag and road force (a grade) replace the filter's generic drag;
 - the friction in use divides by ``max(Fz, fz_floor Fz0)`` (ill-conditioned near lift-off);
   the utilization ``mu_used / mu`` takes mu at least 0.05 and is never NaN;
 - the front/rear load transfer follows the body's pitch mode driven by the filter's forces
@@ -407,10 +407,12 @@ def run_kernel(
                 p_loads[P.FZ0_FL + i] = scale * loads_nominal[L_FZ0 + i]
             if cfg[C_MASS] > 1.0:
                 p[P.MASS] = mass
-                # the learnt drag, not the generic one: at the vehicle's speed a wrong road
-                # load is a steady v_x' error, which the filter's v_y r term absorbs in a turn
-                # (0.5 deg of sideslip on the reference ramp steer, whose car has no drag)
+                # the learnt road load (drag and road force), not the generic drag: a wrong
+                # road load is a steady v_x' error, which the filter's v_y r term absorbs in
+                # a turn (0.5 deg of sideslip on the reference ramp steer, whose car has no
+                # drag; more on a grade)
                 p[P.DRAG] = mass_state[rls.ME_C]
+                p[P.ROAD_FORCE] = mass_state[rls.ME_F0]
                 p[P.SPRUNG_MASS] = p_loads[P.SPRUNG_MASS]
                 p[P.SPRUNG_SHARE] = p_loads[P.SPRUNG_SHARE]
                 for i in range(4):
@@ -984,6 +986,7 @@ def estimate(log, vehicle=None, sensors: str = "standard",
     info["mass_observable"] = est.mass_observable
     info["mass_final"] = float(est.mass_state[rls.ME_M])
     info["drag_final"] = float(est.mass_state[rls.ME_C])
+    info["road_force_final"] = float(est.mass_state[rls.ME_F0])
     return EstimateResult(frame=result, dropouts=dict(slog.dropouts), info=info)
 
 

@@ -46,8 +46,10 @@ Where this departs from the paper (see also shared/spec/paper-notes.md):
   car) the steady roll gain with ``h`` is within a few per cent, with ``h + R`` about 10 %
   too high.
 - Aerodynamic drag ``c_d vx |vx|`` with a generic c_d (not in the paper; the vehicle file has
-  none). Sensor offsets of yaw rate, ax, ay, roll and pitch rate are states (nearly constant
-  Gauss-Markov), added to those measurements.
+  none), and a road force ``f_0`` (0 here; the estimator sets both from its longitudinal
+  balance, :func:`gripwatch.estimation.rls.mass_update`: on a grade ``f_0 = m g sin(theta)``,
+  the logged ``ax`` having gravity removed). Sensor offsets of yaw rate, ax, ay, roll and
+  pitch rate are states (nearly constant Gauss-Markov), added to those measurements.
 - Eq. (7): the brake torque opposes the rotation, ``T_b tanh(omega/omega_eps)`` (smooth so the
   Jacobian exists; at standstill it does not spin the wheel backwards). A locked wheel
   (``|omega|`` below about 2 rad/s) holds whatever brake torque the tire transmits, so eq. (7)
@@ -244,7 +246,8 @@ class P(IntEnum):
     PRIOR_FADE_SPEED = 58     # m/s, the longitudinal prior fades out below about this speed
     PRIOR_SIGMA_LOCKED = 59   # sigma of a locked wheel's longitudinal prior, share of Fz
     ROLLING_SLIP_STD = 60     # slip sigma of the rolling pseudo-measurement (<= 0: off)
-    N = 61
+    ROAD_FORCE = 61           # N, road load that does not grow with speed (grade; callers set it)
+    N = 62
 
 
 N_PARAMS = int(P.N)
@@ -377,6 +380,7 @@ def pack_params(vehicle, tuning=None) -> np.ndarray:
     p[P.PRIOR_FADE_SPEED] = mt.prior_fade_speed
     p[P.PRIOR_SIGMA_LOCKED] = mt.prior_sigma_locked
     p[P.ROLLING_SLIP_STD] = mt.rolling_slip_std
+    p[P.ROAD_FORCE] = 0.0
     return p
 
 
@@ -521,7 +525,8 @@ def f_into(x, u, p, xdot):
         xdot[_FXD + i] = -x[_FXD + i] / tau_f
         xdot[_FY + i] = x[_FYD + i]
         xdot[_FYD + i] = -x[_FYD + i] / tau_f
-    ax = (sum_fx - p[51] * vx * abs(vx)) / m  # drag on the body (not in the paper)
+    # drag and the road force (p[61]: a grade's m g sin(theta)) on the body (not in the paper)
+    ax = (sum_fx - p[51] * vx * abs(vx) - p[61]) / m
     ay = sum_fy / m
     xdot[_VX] = ax + r * vy  # eq. (1) corrected
     xdot[_VY] = ay - r * vx  # eq. (2) corrected
@@ -818,7 +823,7 @@ def measurement_row(k, x, u, p, idx, val):
             val[nnz] = -2.0 * p[51] * abs(vx) / m
             idx[nnz + 1] = _BAX
             val[nnz + 1] = 1.0
-            return (total - p[51] * vx * abs(vx)) / m + x[_BAX], nnz + 2
+            return (total - p[51] * vx * abs(vx) - p[61]) / m + x[_BAX], nnz + 2
         idx[nnz] = _BAY
         val[nnz] = 1.0
         return total / m + x[_BAY], nnz + 1

@@ -71,25 +71,32 @@ def rls_run(y: np.ndarray, phi: np.ndarray, theta0: float, p0: float, forgetting
 # ----------------------------------------------------------------------------------------
 # Vehicle mass (and aerodynamic drag) from the longitudinal force balance
 #
-# The whole car (Newton, body x):  sum_i Fxb_i - c_d vx |vx| = m a_x,
+# The whole car (Newton, body x):  sum_i Fxb_i - c_d vx |vx| - f_0 = m a_x,
 # Fxb_i = Fx_i cos(delta_i) - Fy_i sin(delta_i), each wheel's Fx_i from its spin, eq. (7):
 # I_w domega_i/dt = T_drive,i - T_brake,i - R_i Fx_i, with the logged torques and the measured
 # wheel speeds (not the filter's Fx states: those are fitted to a_x with the mass assumed,
-# so they cannot tell the mass). Two unknowns, theta = (m, c_d), regressor (a_x, vx |vx|):
-# braking and accelerating tell the mass, steady driving the drag.
+# so they cannot tell the mass). Three unknowns, theta = (m, c_d, f_0), regressor
+# (a_x, vx |vx|, 1): braking and accelerating tell the mass, steady driving the road load,
+# f_0 the part that does not grow with the speed: the road's grade (m g sin(theta), since
+# the logged a_x has gravity removed) and the rolling resistance.
 
 # state vector of the mass estimator (float64, N_MASS_STATE)
-(ME_M, ME_C, ME_P00, ME_P01, ME_P11, ME_T, ME_WARM, ME_F, ME_F_RAW, ME_AX, ME_AX_RAW,
- ME_V2, ME_V2_RAW) = range(13)
-ME_OM = 13        # 4 entries: low-passed wheel speeds
-ME_OM_RAW = 17    # 4 entries: the last sample's wheel speeds
-N_MASS_STATE = 21
+(ME_M, ME_C, ME_F0, ME_T, ME_WARM, ME_F, ME_F_RAW, ME_AX, ME_AX_RAW,
+ ME_V2, ME_V2_RAW) = range(11)
+ME_P = 11         # 9 entries: the covariance of (m, c_d, f_0), row-major
+ME_OM = 20        # 4 entries: low-passed wheel speeds
+ME_OM_RAW = 24    # 4 entries: the last sample's wheel speeds
+ME_K = 28         # scratch: 3 gains, then I - K phi' (9) and (I - K phi') P (9)
+ME_A = 31
+ME_AP = 40
+N_MASS_STATE = 49
+ME_P00, ME_P11, ME_P22 = ME_P, ME_P + 4, ME_P + 8  # the variances
 
 # parameters of the mass estimator (float64, N_MASS_PARAMS)
 (MP_M0, MP_SIGMA_M0, MP_C0, MP_SIGMA_C0, MP_TAU_LP, MP_TAU_CORR, MP_SIGMA_F0, MP_SIGMA_F_REL,
  MP_CLAMP, MP_Q_REL, MP_C_MAX, MP_WHEEL_INERTIA, MP_MIN_SPEED, MP_MIN_ROLL, MP_TORQUE_REL,
- MP_MIN_AX, MP_Q_DRAG) = range(17)
-N_MASS_PARAMS = 17
+ MP_MIN_AX, MP_Q_DRAG, MP_SIGMA_F00, MP_Q_F0) = range(19)
+N_MASS_PARAMS = 19
 
 
 def pack_mass_params(nominal_mass: float, wheel_inertia: float, drag0: float, *,
@@ -99,7 +106,8 @@ def pack_mass_params(nominal_mass: float, wheel_inertia: float, drag0: float, *,
                      clamp: float = 0.25, random_walk_rel: float = 0.0003,
                      drag_max: float = 2.0, min_speed: float = 3.0, min_rolling: float = 0.2,
                      torque_rel_std: float = 0.02, min_accel: float = 1.0,
-                     drag_random_walk: float = 0.01) -> np.ndarray:
+                     drag_random_walk: float = 0.01, road_force_prior_std: float = 0.02,
+                     road_force_random_walk: float = 0.003) -> np.ndarray:
     """Parameters of :func:`mass_update` (SI).
 
     ``prior_rel_std`` one-sigma of the prior on the mass, as a share of ``nominal_mass`` (a
@@ -118,9 +126,11 @@ def pack_mass_params(nominal_mass: float, wheel_inertia: float, drag0: float, *,
     ``min_accel`` m/s^2: only a sample whose filtered |a_x| reaches it informs the mass
     (below, the accelerometer's bias, a few hundredths of m/s^2, and the unmodelled
     resistances would be a large share of m a_x); the others inform the drag alone.
-    ``drag_random_walk`` kg/m per sqrt(s): the road load the drag stands for changes with the
-    wind and the road (1 % of grade at 80 km/h is 0.4 kg/m for a 2 t car), so the drag is
-    a random walk, not a constant learnt once.
+    ``drag_random_walk`` kg/m per sqrt(s): the drag changes with the wind, so it is a random
+    walk, not a constant learnt once. ``road_force_prior_std`` and ``road_force_random_walk``
+    (per sqrt(s)) are the prior and the random walk of ``f_0``, the road load that does not
+    grow with the speed (grade, rolling resistance), as a share of the nominal weight: 0.02
+    is a 2 % grade; a road climbs or falls by a few per cent within tens of seconds.
     """
     mp = np.empty(N_MASS_PARAMS)
     mp[MP_M0] = nominal_mass
@@ -140,6 +150,9 @@ def pack_mass_params(nominal_mass: float, wheel_inertia: float, drag0: float, *,
     mp[MP_TORQUE_REL] = torque_rel_std
     mp[MP_MIN_AX] = min_accel
     mp[MP_Q_DRAG] = drag_random_walk
+    weight = nominal_mass * 9.81
+    mp[MP_SIGMA_F00] = road_force_prior_std * weight
+    mp[MP_Q_F0] = road_force_random_walk * weight
     return mp
 
 
@@ -150,9 +163,45 @@ def mass_reset(ms: np.ndarray, mp: np.ndarray) -> None:
         ms[j] = 0.0
     ms[ME_M] = mp[MP_M0]
     ms[ME_C] = mp[MP_C0]
+    ms[ME_F0] = 0.0
     ms[ME_P00] = mp[MP_SIGMA_M0] ** 2
     ms[ME_P11] = mp[MP_SIGMA_C0] ** 2
+    ms[ME_P22] = mp[MP_SIGMA_F00] ** 2
     ms[ME_WARM] = -1.0
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def _theta_update(ms: np.ndarray, phi: tuple, e: float, r: float, update_mass: bool) -> None:
+    """theta += K e, P = (I - K phi') P (I - K phi')' + K r K' (eq. 24-26 for the three
+    parameters, the covariance in Joseph's form), the mass's gain 0 unless ``update_mass``."""
+    den = r
+    for i in range(3):
+        g = 0.0
+        for j in range(3):
+            g += ms[ME_P + 3 * i + j] * phi[j]
+        ms[ME_K + i] = g
+        den += phi[i] * g
+    for i in range(3):
+        ms[ME_K + i] /= den  # eq. (24)
+    if not update_mass:
+        ms[ME_K] = 0.0
+    for i in range(3):
+        ms[ME_M + i] += ms[ME_K + i] * e  # eq. (26); ME_M, ME_C, ME_F0 in a row
+        for j in range(3):
+            ms[ME_A + 3 * i + j] = (1.0 if i == j else 0.0) - ms[ME_K + i] * phi[j]
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for m in range(3):
+                acc += ms[ME_A + 3 * i + m] * ms[ME_P + 3 * m + j]
+            ms[ME_AP + 3 * i + j] = acc
+    for i in range(3):  # eq. (25)
+        for j in range(i, 3):
+            acc = ms[ME_K + i] * r * ms[ME_K + j]
+            for m in range(3):
+                acc += ms[ME_AP + 3 * i + m] * ms[ME_A + 3 * j + m]
+            ms[ME_P + 3 * i + j] = acc
+            ms[ME_P + 3 * j + i] = acc
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
@@ -221,37 +270,22 @@ def mass_update(ms: np.ndarray, mp: np.ndarray, t: float, omega: np.ndarray,
         ms[ME_OM_RAW + i] = omega[i]
         y -= iw * step / h / radius[i] * c  # eq. (7), wheel inertia part
     ms[ME_WARM] += h
-    # random walks: the mass slowly (a load change between stops), the drag faster (wind, grade)
+    # random walks: the mass slowly (a load change between stops), the drag (wind) and the
+    # road force (grade) faster; each variance at most its prior's
     ms[ME_P00] = min(ms[ME_P00] + (mp[MP_Q_REL] * mp[MP_M0]) ** 2 * h, mp[MP_SIGMA_M0] ** 2)
     ms[ME_P11] = min(ms[ME_P11] + mp[MP_Q_DRAG] ** 2 * h, mp[MP_SIGMA_C0] ** 2)
+    ms[ME_P22] = min(ms[ME_P22] + mp[MP_Q_F0] ** 2 * h, mp[MP_SIGMA_F00] ** 2)
     if ms[ME_WARM] < 3.0 * mp[MP_TAU_LP]:
         return False
     phi0 = ms[ME_AX]
     phi1 = ms[ME_V2]
-    p00 = ms[ME_P00]
-    p01 = ms[ME_P01]
-    p11 = ms[ME_P11]
     sig = mp[MP_SIGMA_F0] ** 2 + (mp[MP_SIGMA_F_REL] * y) ** 2
     r = sig * mp[MP_TAU_CORR] / h
-    e = y - phi0 * ms[ME_M] - phi1 * ms[ME_C]
-    if abs(phi0) >= mp[MP_MIN_AX]:
-        g0 = p00 * phi0 + p01 * phi1
-        g1 = p01 * phi0 + p11 * phi1
-        den = phi0 * g0 + phi1 * g1 + r
-        k0 = g0 / den  # eq. (24)
-        k1 = g1 / den
-        ms[ME_M] += k0 * e  # eq. (26)
-        ms[ME_C] += k1 * e
-        ms[ME_P00] = p00 - k0 * g0  # eq. (25)
-        ms[ME_P01] = p01 - k0 * g1
-        ms[ME_P11] = p11 - k1 * g1
-    else:
-        # too little acceleration to tell the mass: the drag alone, the mass held
-        g1 = p11 * phi1
-        k1 = g1 / (phi1 * g1 + r)
-        ms[ME_C] += k1 * e
-        ms[ME_P01] = p01 - k1 * phi1 * p01
-        ms[ME_P11] = p11 - k1 * g1
+    e = y - phi0 * ms[ME_M] - phi1 * ms[ME_C] - ms[ME_F0]
+    # too little acceleration to tell the mass: the mass is held (its gain 0) and only the
+    # road load (c_d, f_0) learns; the covariance by Joseph's form, valid for any gain
+    tells_mass = abs(phi0) >= mp[MP_MIN_AX]
+    _theta_update(ms, (phi0 if tells_mass else 0.0, phi1, 1.0), e, r, tells_mass)
     lo = (1.0 - mp[MP_CLAMP]) * mp[MP_M0]
     hi = (1.0 + mp[MP_CLAMP]) * mp[MP_M0]
     ms[ME_M] = min(max(ms[ME_M], lo), hi)
