@@ -17,12 +17,15 @@ Departure: the covariance is bounded (``p_max``) so that with lambda < 1 and a r
 near zero (a lifted wheel) it cannot blow up ("covariance wind-up"); with ``p_max = inf``
 the recursion is the paper's exactly.
 
-Beyond the paper, the same least squares with two parameters estimates the vehicle's mass
-and its aerodynamic drag (:func:`mass_update`) from the longitudinal force balance of the
-whole car, each wheel's force taken from its spin (eq. 7) with the logged torques. The mass
-is observable only under braking or acceleration (filtered ``|a_x| >= min_accel``): at
+Beyond the paper, the same least squares with three parameters estimates the vehicle's
+mass, its aerodynamic drag and a road force that does not grow with the speed (a grade,
+rolling resistance) (:func:`mass_update`) from the longitudinal force balance of the whole
+car, each wheel's force taken from its spin (eq. 7) with the logged torques. The mass is
+observable only under braking or acceleration (filtered ``|a_x| >= min_accel``): at
 constant speed it stays at its prior (the vehicle file's mass, ``prior_rel_std``), and the
-drag alone is learnt. Without wheel speeds and drive torques (the paper's sensor set) there
+road load alone is learnt (at one speed the drag and the road force are one number; their
+priors and random walks share it out, the road force taking most: grades change faster
+than the drag). Without wheel speeds and drive torques (the paper's sensor set) there
 is no per-wheel force to balance and the estimator keeps the prior.
 """
 
@@ -217,7 +220,8 @@ def mass_update(ms: np.ndarray, mp: np.ndarray, t: float, omega: np.ndarray,
     ``vx`` the filter's speed. A sample with a missing value, at low speed or with a locked
     wheel breaks the filtered history: it restarts there and is used after ``3 lowpass`` s.
     The weighted RLS (weight ``dt / correlation_time``) with a prior is eq. (24)-(26) for a
-    two-parameter theta without forgetting, plus random walks of the mass (slow) and the drag.
+    three-parameter theta without forgetting, plus random walks of the mass (slow), the drag
+    and the road force.
     """
     ok = not (math.isnan(ax) or math.isnan(vx)) and vx > mp[MP_MIN_SPEED]
     if ok:
