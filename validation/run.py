@@ -8,6 +8,7 @@
 2. The same metrics on the independent reference logs (``shared/data/reference-logs``).
 3. Detection against the truth: episodes detected, missed, false alarms, warning lead
    times; the benign ten-minute drive.
+4. Grades: braking, a lane change and a ramp steer on 4 % up and down against the flat road.
 
 Prints markdown. Nothing here is tuned: it runs the library as a user would.
 """
@@ -179,6 +180,40 @@ def detection(maneuvers=(("ramp-steer", 0.3), ("ramp-steer", 0.5), ("ramp-steer"
     return "\n".join(lines)
 
 
+def grades(runs=(("brake", 0.8), ("lane-change", 0.8), ("ramp-steer", 0.5)),
+           grade_values=(0.0, 0.04, -0.04)) -> str:
+    """The same runs on a flat road and on 4 % up and down (seed 1, standard sensors)."""
+    from gripwatch.model.params import GRAVITY
+    from gripwatch.scenarios.road import Road
+
+    nominal = load_vehicle()
+    truth_car = perturbed_vehicle(nominal)
+    weight_along = truth_car.mass.total * GRAVITY * 0.04 / math.sqrt(1.0 + 0.04**2)
+    lines = [f"(f_0 against the truth car's m g sin(theta) of +-{weight_along:.0f} N)", "",
+             "| run | grade | sideslip deg | Fz % (worst) | mu used (worst) |"
+             " mass / nominal (truth 1.05) | f_0 N |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for maneuver, mu in runs:
+        cells = {key: [] for key in ("beta", "fz", "mu", "mass", "f0")}
+        for grade in grade_values:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                log = simulate(maneuver, mu=mu, vehicle=truth_car, seed=1,
+                               road=Road.uniform(mu).with_grade(grade))
+            result = estimate(log, nominal)
+            q = estimation_metrics(log, result.frame, nominal)["quantities"]
+            cells["beta"].append(f"{math.degrees(q['sideslip']['rmse']):.2f}")
+            cells["fz"].append(f"{max(q[f'fz_{w}']['rmse_pct'] for w in WHEEL_NAMES):.1f}")
+            cells["mu"].append(f"{max(q[f'mu_used_{w}']['rmse'] for w in WHEEL_NAMES):.3f}")
+            cells["mass"].append(f"{result.info['mass_final'] / nominal.mass.total:.3f}")
+            cells["f0"].append(f"{result.info['road_force_final']:.0f}")
+        grades_text = " / ".join("0" if g == 0 else f"{100 * g:+.0f} %" for g in grade_values)
+        lines.append(f"| {maneuver}, mu {mu} | {grades_text} | "
+                     + " | ".join(" / ".join(cells[k]) for k in ("beta", "fz", "mu", "mass",
+                                                                  "f0")) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="two maneuvers, two mu values")
@@ -197,6 +232,7 @@ def main(argv=None) -> int:
             print(f"Per run (standard sensors):\n\n{per_run_table(runs)}\n")
     print(f"\n### Reference logs (independent multibody model)\n\n{reference_logs()}\n")
     print(f"\n### Detection against the truth\n\n{detection()}\n")
+    print(f"\n### Grades\n\n{grades()}\n")
     print(f"(validation ran in {time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0
 
