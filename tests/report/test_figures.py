@@ -85,3 +85,10 @@ def test_save_png_and_svg(tmp_path, figs):
 def test_bad_component():
     with pytest.raises(ValueError, match="component"):
         F.wheel_force_figure(None, None, "fw")
+
+
+def test_one_figure_by_name(brake_log, brake_estimate):
+    fig = F.make_figure("fz", brake_log, brake_estimate)
+    assert fig.axes and "N" in fig.axes[0].get_ylabel()
+    with pytest.raises(ValueError, match="no figure 'fw'"):
+        F.make_figure("fw", brake_log, brake_estimate)
