@@ -32,6 +32,27 @@ def test_simulate_without_noise_logs_the_truth(tmp_path):
     assert (frame["yaw_rate"] - frame["true_yaw_rate"]).abs().max() < 1e-12
 
 
+def test_simulate_on_a_grade(tmp_path, capsys):
+    """Up 4 %: the driver pushes harder than on the flat (m g sin(theta) = 782 N once its
+    speed control has caught up; within the first second about half of it); a scenario
+    file takes its grade from its own [road] table."""
+    force = {}
+    for grade in ("0", "0.04"):
+        out = tmp_path / f"log{grade}.csv"
+        assert main(["simulate", "--maneuver", "brake", "--grade", grade, "--no-noise",
+                     "--out", str(out)]) == 0
+        frame = pd.read_csv(out)
+        cruise = frame["t"] < 1.0
+        force[grade] = sum(frame[f"true_fx_{w}"][cruise].mean() for w in ("fl", "fr", "rl",
+                                                                          "rr"))
+    assert 300.0 < force["0.04"] - force["0"] < 900.0
+    scenario = tmp_path / "s.toml"
+    scenario.write_text('duration = 1.0\ninitial_speed = 20.0\n[road]\ngrade = 0.02\n')
+    assert main(["simulate", "--scenario", str(scenario), "--grade", "0.04",
+                 "--out", str(tmp_path / "s.csv")]) == 1
+    assert "[road] table" in capsys.readouterr().err
+
+
 def test_bad_input_gives_a_clear_error_and_no_output(tmp_path, capsys):
     out = tmp_path / "log.csv"
     assert main(["simulate", "--maneuver", "brake", "--vehicle", str(tmp_path / "none.toml"),

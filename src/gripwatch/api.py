@@ -33,8 +33,12 @@ def simulate_to_file(out: str | Path, maneuver: str | None = None,
                      inputs: str | Path | None = None, mu: float = 0.8,
                      vehicle: Vehicle | str | Path | None = None, rate: float = 100.0,
                      dt: float = 0.001, seed: int = 0, noise: bool = True,
-                     progress: bool = False) -> pd.DataFrame:
-    """Simulate (a maneuver, a TOML scenario or a table of inputs) and write the log."""
+                     progress: bool = False, grade: float = 0.0) -> pd.DataFrame:
+    """Simulate (a maneuver, a TOML scenario or a table of inputs) and write the log.
+
+    ``grade``: the road's slope dz/dX (0.04: 4 % uphill at the start); a scenario file sets
+    it in its ``[road]`` table instead.
+    """
     from gripwatch.io import read_table, write_table
     from gripwatch.scenarios.road import Road
     from gripwatch.scenarios.user import load_scenario, scenario_from_table
@@ -43,17 +47,23 @@ def simulate_to_file(out: str | Path, maneuver: str | None = None,
     out = Path(out)
     _check_table_suffix(out)
     car = _vehicle(vehicle)
+    options: dict[str, Any] = {}
     if scenario is not None:
+        if grade != 0.0:
+            raise ValueError("a scenario file sets the grade in its [road] table, not --grade")
         target: Any = load_scenario(scenario, vehicle=car)
     elif inputs is not None:
-        target = scenario_from_table(read_table(inputs), road=Road.uniform(mu),
+        target = scenario_from_table(read_table(inputs), road=Road.uniform(mu).with_grade(grade),
                                      name=Path(inputs).stem)
     elif maneuver is not None:
         target = maneuver
+        if grade != 0.0:
+            road = Road.split_mu(mu, 0.2) if maneuver == "split-brake" else Road.uniform(mu)
+            options["road"] = road.with_grade(grade)
     else:
         raise ValueError("give a maneuver, a scenario file or an input table")
     frame = simulate(target, mu=mu, vehicle=car, rate=rate, dt=dt, seed=seed, noise=noise,
-                     progress=progress)
+                     progress=progress, **options)
     write_table(frame, out)
     return frame
 

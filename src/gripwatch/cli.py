@@ -36,6 +36,8 @@ def _parser() -> argparse.ArgumentParser:
     src.add_argument("--scenario", type=Path, help="a TOML scenario file")
     src.add_argument("--inputs", type=Path, help="a table (CSV/Parquet) of inputs to replay")
     s.add_argument("--mu", type=float, default=0.8, help="road peak friction (default 0.8)")
+    s.add_argument("--grade", type=float, default=0.0,
+                   help="road slope dz/dX, 0.04 = 4 %% uphill at the start (default 0)")
     s.add_argument("--vehicle", type=Path, help="vehicle TOML file (default: paper Table 1)")
     s.add_argument("--rate", type=float, default=100.0, help="log rate, Hz (default 100)")
     s.add_argument("--dt", type=float, default=0.001, help="integration step, s (default 0.001)")
@@ -93,7 +95,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     frame = simulate_to_file(
         out=args.out, maneuver=args.maneuver, scenario=args.scenario, inputs=args.inputs,
         mu=args.mu, vehicle=args.vehicle, rate=args.rate, dt=args.dt, seed=args.seed,
-        noise=args.noise, progress=sys.stderr.isatty())
+        noise=args.noise, progress=sys.stderr.isatty(), grade=args.grade)
     duration = frame["t"].iloc[-1] if len(frame) else 0.0
     print(f"wrote {args.out}: {len(frame)} samples, {duration:.2f} s")
     return 0
