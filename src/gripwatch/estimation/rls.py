@@ -81,7 +81,8 @@ def rls_run(y: np.ndarray, phi: np.ndarray, theta0: float, p0: float, forgetting
 # so they cannot tell the mass). Three unknowns, theta = (m, c_d, f_0), regressor
 # (a_x, vx |vx|, 1): braking and accelerating tell the mass, steady driving the road load,
 # f_0 the part that does not grow with the speed: the road's grade (m g sin(theta), since
-# the logged a_x has gravity removed) and the rolling resistance.
+# the logged a_x has gravity removed) and the rolling resistance. (Mass and grade from the
+# longitudinal balance by least squares: Vahidi, Stefanopoulou and Peng 2005.)
 
 # state vector of the mass estimator (float64, N_MASS_STATE)
 (ME_M, ME_C, ME_F0, ME_T, ME_WARM, ME_F, ME_F_RAW, ME_AX, ME_AX_RAW,

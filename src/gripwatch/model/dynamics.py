@@ -335,8 +335,9 @@ def rhs_into(x, u, vp, wp, tires, road, aux, xdot):
     pitch_ground += ax * unsprung_moment_arm
     roll_ground -= ay * unsprung_moment_arm
 
-    # A road grade: gravity's component along the road, -m g sin(theta) in the earth X, acts
-    # at the CG (no moment about it); in the vehicle frame it has a share on each axis.
+    # A road grade: gravity's component along the road, -m g sin(theta) in the earth X (the
+    # grade resistance, Gillespie 1992, ch. 2), acts at the CG (no moment about it); in the
+    # vehicle frame it has a share on each axis.
     # Its normal share, cos(theta), is left at 1 (0.08 % of the load at 4 %).
     g_along = vp[VP.GRAVITY] * road_grade(road)
     if g_along != 0.0:
