@@ -29,6 +29,7 @@ def test_estimate_writes_the_spec_estimate_log_and_metrics(run, capsys):
                  "--events", str(events)]) == 0
     out = capsys.readouterr().out
     assert "RMSE" in out
+    assert "learnt at the end: mass" in out and "road force" in out
     frame = pd.read_parquet(est)
     for name in ("vx", "vy", "roll", "pitch", "sideslip", "ltr"):
         assert name in frame.columns

@@ -103,6 +103,12 @@ def estimate_one(log_path: str | Path, out: str | Path, vehicle: Vehicle | str |
         "dropouts": int(sum(result.dropouts.values())),
         "seconds": round(float(result.info.get("total_seconds", float("nan"))), 3),
     }
+    if result.info.get("mass_observable"):
+        # what the longitudinal balance learnt of the car and the road (at the log's end)
+        summary["vehicle"] = {"mass_kg": round(result.info["mass_final"], 1),
+                              "mass_std_kg": round(float(result.frame["mass_std"].iloc[-1]), 1),
+                              "drag_kg_per_m": round(result.info["drag_final"], 3),
+                              "road_force_n": round(result.info["road_force_final"], 1)}
     detected = None
     if events is not None:
         detected = _detect_and_write(result.frame, events, thresholds, car)
@@ -161,6 +167,11 @@ def estimate_files(logs: Sequence[str | Path], out: str | Path, vehicle=None,
 def format_summary(summary: dict[str, Any]) -> str:
     lines = [f"{summary['log']}: {summary['samples']} samples, sensors {summary['sensors']},"
              f" {summary['dropouts']} dropouts, {summary['seconds']} s"]
+    if "vehicle" in summary:
+        v = summary["vehicle"]
+        lines.append(f"learnt at the end: mass {v['mass_kg']:.0f} +- {v['mass_std_kg']:.0f} kg,"
+                     f" drag {v['drag_kg_per_m']:.2f} kg/m, road force {v['road_force_n']:.0f} N"
+                     " (a grade's m g sin(theta), uphill positive)")
     if "events" in summary:
         lines.append(f"events: {summary['events']}")
     if "metrics" in summary:
