@@ -50,3 +50,20 @@ def test_the_background_compile_covers_the_demos_kernels():
         log = simulate("step-steer", mu=0.8, vehicle=car, start=0.1, rise_time=0.1, hold=0.3)
     detector.detect(estimate(log, car, sensors="standard").frame)
     assert {id(f): len(f.signatures) for f in kernels} == compiled
+
+
+def test_the_demo_draws_its_figures_itself_on_one_core(tmp_path, monkeypatch):
+    """Without a second core there is no worker pool: the same files, drawn in process."""
+    from gripwatch import demo
+
+    monkeypatch.setattr(demo, "_render_pool", lambda: None)
+    monkeypatch.setattr(demo, "RUNS", demo.RUNS[:1])
+    monkeypatch.setattr(demo, "_compile_estimation_elsewhere", lambda: None)
+    out = tmp_path / "demo"
+    printed = demo.run_demo(out)
+    assert "lane-change-mu0.8" in printed
+    folder = out / "lane-change-mu0.8"
+    assert len(list((folder / "figures").glob("*.png"))) == 7
+    assert len(list((folder / "figures").glob("*.svg"))) == 7
+    html = (folder / "report.html").read_text()
+    assert html.count("data:image/png;base64,") >= 7
