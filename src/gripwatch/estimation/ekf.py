@@ -32,7 +32,9 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
   pulling.
 - Dropouts: a NaN in ``z`` skips that measurement.
 
-Speed (benchmarks/run.py; about 8.6 us per 100 Hz sample here, 3.6 predict + 4.8 update). The
+Speed (benchmarks/run.py): about 8.6 us per 100 Hz sample on an Intel Xeon (3.6 predict +
+4.8 update), 11.6-12.2 on an AMD EPYC (there 5.3 predict, whose two sparse passes take
+1.6 each and the transpose 0.5, timed apart, and 6.0 update). The
 update's scalar rows are applied to P four at a time (``_apply_pending``: their Joseph terms
 held as (K, T, b) and each later row's ``P h'`` corrected for the pending ones), one pass
 over P per group; the last group forms only the upper triangle, then mirrored. That pass is
@@ -40,7 +42,9 @@ now compute-bound (about 190 ns per row of 38 x 38 here). Measured and dropped: 
 triangle with a start index not known to be >= 0 (numba's negative-index test stops their
 vectorisation: slower), a compile-time-constant N in the prediction's row combinations and
 an upper-triangle second pass (both no faster), six rows per pass (no faster per row), and
-BLAS (one GEMM over all rows plus the corrections: no faster at this size).
+BLAS (one GEMM over all rows plus the corrections: no faster at this size), and the upper
+triangle for every group with ``P h'`` read from it (13.0 against 12.2 us: the column reads
+are strided).
 
 All kernels work in place on preallocated arrays (:func:`make_workspace`) and allocate nothing
 per step. ``predict_numpy`` / ``update_numpy`` do the same arithmetic with dense numpy
