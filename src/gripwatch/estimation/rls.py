@@ -36,6 +36,8 @@ import math
 import numpy as np
 from numba import njit
 
+from gripwatch.model.params import GRAVITY
+
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def rls_update(theta: float, p: float, y: float, phi: float, forgetting: float,
@@ -72,7 +74,7 @@ def rls_run(y: np.ndarray, phi: np.ndarray, theta0: float, p0: float, forgetting
 
 
 # ----------------------------------------------------------------------------------------
-# Vehicle mass (and aerodynamic drag) from the longitudinal force balance
+# Vehicle mass (and the road load: drag, grade) from the longitudinal force balance
 #
 # The whole car (Newton, body x):  sum_i Fxb_i - c_d vx |vx| - f_0 = m a_x,
 # Fxb_i = Fx_i cos(delta_i) - Fy_i sin(delta_i), each wheel's Fx_i from its spin, eq. (7):
@@ -85,16 +87,17 @@ def rls_run(y: np.ndarray, phi: np.ndarray, theta0: float, p0: float, forgetting
 # longitudinal balance by least squares: Vahidi, Stefanopoulou and Peng 2005.)
 
 # state vector of the mass estimator (float64, N_MASS_STATE)
+N_THETA = 3       # theta = (m, c_d, f_0), in a row from ME_M
 (ME_M, ME_C, ME_F0, ME_T, ME_WARM, ME_F, ME_F_RAW, ME_AX, ME_AX_RAW,
  ME_V2, ME_V2_RAW) = range(11)
-ME_P = 11         # 9 entries: the covariance of (m, c_d, f_0), row-major
-ME_OM = 20        # 4 entries: low-passed wheel speeds
-ME_OM_RAW = 24    # 4 entries: the last sample's wheel speeds
-ME_K = 28         # scratch: 3 gains, then I - K phi' (9) and (I - K phi') P (9)
-ME_A = 31
-ME_AP = 40
-N_MASS_STATE = 49
-ME_P00, ME_P11, ME_P22 = ME_P, ME_P + 4, ME_P + 8  # the variances
+ME_P = 11                        # N_THETA^2 entries: the covariance of theta, row-major
+ME_OM = ME_P + N_THETA**2        # 4 entries: low-passed wheel speeds
+ME_OM_RAW = ME_OM + 4            # 4 entries: the last sample's wheel speeds
+ME_K = ME_OM_RAW + 4             # scratch: the gains, then I - K phi' and (I - K phi') P
+ME_A = ME_K + N_THETA
+ME_AP = ME_A + N_THETA**2
+N_MASS_STATE = ME_AP + N_THETA**2
+ME_P00, ME_P11, ME_P22 = (ME_P + i * (N_THETA + 1) for i in range(N_THETA))  # variances
 
 # parameters of the mass estimator (float64, N_MASS_PARAMS)
 (MP_M0, MP_SIGMA_M0, MP_C0, MP_SIGMA_C0, MP_TAU_LP, MP_TAU_CORR, MP_SIGMA_F0, MP_SIGMA_F_REL,
@@ -129,7 +132,7 @@ def pack_mass_params(nominal_mass: float, wheel_inertia: float, drag0: float, *,
     drive (ECU estimates): it never averages out, so it floors the reported mass sigma;
     ``min_accel`` m/s^2: only a sample whose filtered |a_x| reaches it informs the mass
     (below, the accelerometer's bias, a few hundredths of m/s^2, and the unmodelled
-    resistances would be a large share of m a_x); the others inform the drag alone.
+    resistances would be a large share of m a_x); the others inform the road load alone.
     ``drag_random_walk`` kg/m per sqrt(s): the drag changes with the wind, so it is a random
     walk, not a constant learnt once. ``road_force_prior_std`` and ``road_force_random_walk``
     (per sqrt(s)) are the prior and the random walk of ``f_0``, the road load that does not
@@ -154,7 +157,7 @@ def pack_mass_params(nominal_mass: float, wheel_inertia: float, drag0: float, *,
     mp[MP_TORQUE_REL] = torque_rel_std
     mp[MP_MIN_AX] = min_accel
     mp[MP_Q_DRAG] = drag_random_walk
-    weight = nominal_mass * 9.81
+    weight = nominal_mass * GRAVITY
     mp[MP_SIGMA_F00] = road_force_prior_std * weight
     mp[MP_Q_F0] = road_force_random_walk * weight
     return mp
@@ -176,36 +179,38 @@ def mass_reset(ms: np.ndarray, mp: np.ndarray) -> None:
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _theta_update(ms: np.ndarray, phi: tuple, e: float, r: float, update_mass: bool) -> None:
-    """theta += K e, P = (I - K phi') P (I - K phi')' + K r K' (eq. 24-26 for the three
-    parameters, the covariance in Joseph's form), the mass's gain 0 unless ``update_mass``."""
+    """theta += K e, P = (I - K phi') P (I - K phi')' + K r K' (eq. 24-26 for the
+    ``N_THETA`` parameters, the covariance in Joseph's form), the mass's gain 0 unless
+    ``update_mass``."""
+    n = N_THETA
     den = r
-    for i in range(3):
+    for i in range(n):
         g = 0.0
-        for j in range(3):
-            g += ms[ME_P + 3 * i + j] * phi[j]
+        for j in range(n):
+            g += ms[ME_P + n * i + j] * phi[j]
         ms[ME_K + i] = g
         den += phi[i] * g
-    for i in range(3):
+    for i in range(n):
         ms[ME_K + i] /= den  # eq. (24)
     if not update_mass:
         ms[ME_K] = 0.0
-    for i in range(3):
+    for i in range(n):
         ms[ME_M + i] += ms[ME_K + i] * e  # eq. (26); ME_M, ME_C, ME_F0 in a row
-        for j in range(3):
-            ms[ME_A + 3 * i + j] = (1.0 if i == j else 0.0) - ms[ME_K + i] * phi[j]
-    for i in range(3):
-        for j in range(3):
+        for j in range(n):
+            ms[ME_A + n * i + j] = (1.0 if i == j else 0.0) - ms[ME_K + i] * phi[j]
+    for i in range(n):
+        for j in range(n):
             acc = 0.0
-            for m in range(3):
-                acc += ms[ME_A + 3 * i + m] * ms[ME_P + 3 * m + j]
-            ms[ME_AP + 3 * i + j] = acc
-    for i in range(3):  # eq. (25)
-        for j in range(i, 3):
+            for m in range(n):
+                acc += ms[ME_A + n * i + m] * ms[ME_P + n * m + j]
+            ms[ME_AP + n * i + j] = acc
+    for i in range(n):  # eq. (25)
+        for j in range(i, n):
             acc = ms[ME_K + i] * r * ms[ME_K + j]
-            for m in range(3):
-                acc += ms[ME_AP + 3 * i + m] * ms[ME_A + 3 * j + m]
-            ms[ME_P + 3 * i + j] = acc
-            ms[ME_P + 3 * j + i] = acc
+            for m in range(n):
+                acc += ms[ME_AP + n * i + m] * ms[ME_A + n * j + m]
+            ms[ME_P + n * i + j] = acc
+            ms[ME_P + n * j + i] = acc
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})

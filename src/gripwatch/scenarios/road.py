@@ -39,7 +39,7 @@ class R(IntEnum):
     BUMP_X = 7
     BUMP_LENGTH = 8
     BUMP_HEIGHT = 9
-    GRADE = 10
+    GRADE_SINE = 10  # sin of the inclination, from grade = dz/dX at packing
 
 
 N_ROAD = len(R)
@@ -104,7 +104,7 @@ class Road:
         out[R.BUMP_X] = self.bump_x
         out[R.BUMP_LENGTH] = self.bump_length
         out[R.BUMP_HEIGHT] = self.bump_height
-        out[R.GRADE] = self.grade
+        out[R.GRADE_SINE] = self.grade / math.sqrt(1.0 + self.grade * self.grade)
         return out
 
 
@@ -135,6 +135,6 @@ def road_height(x, road):
 
 @njit(cache=True)
 def road_grade(road):
-    """sin of the road's inclination (uphill in +X positive): gravity's share along it."""
-    grade = road[R.GRADE]
-    return grade / math.sqrt(1.0 + grade * grade)
+    """sin of the road's inclination (uphill in +X positive): gravity's share along it
+    (computed once, when the road is packed: the model's right-hand side reads it)."""
+    return road[R.GRADE_SINE]
