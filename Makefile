@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 $(BIN)/gripwatch: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,mdf]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,mdf,validation]'
 	touch $(BIN)/gripwatch
 
 demo: $(BIN)/gripwatch

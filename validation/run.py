@@ -9,6 +9,10 @@
 3. Detection against the truth: episodes detected, missed, false alarms, warning lead
    times; the benign ten-minute drive.
 4. Grades: braking, a lane change and a ramp steer on 4 % up and down against the flat road.
+5. An independent car on more maneuvers: logs of the CommonRoad multi-body model
+   (``validation/independent_model.py``, needs ``pip install commonroad-vehicle-models``;
+   its logs are cached in ``validation/.cache``), estimated with the reference logs' vehicle
+   file.
 
 Prints markdown. Nothing here is tuned: it runs the library as a user would.
 """
@@ -31,6 +35,8 @@ from gripwatch.estimation.metrics import estimation_metrics
 from gripwatch.model.params import load_vehicle
 from gripwatch.simulation import perturbed_vehicle, simulate
 from gripwatch.wheels import WHEEL_NAMES
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # independent_model.py beside this
 
 MANEUVERS = ("ramp-steer", "step-steer", "sine-dwell", "lane-change", "brake", "brake-turn")
 MUS = (0.3, 0.5, 0.8, 1.0)
@@ -214,6 +220,52 @@ def grades(runs=(("brake", 0.8), ("lane-change", 0.8), ("ramp-steer", 0.5)),
     return "\n".join(lines)
 
 
+INDEPENDENT_RUNS = (("lane-change", 0.8), ("lane-change", 0.5), ("sine-dwell", 1.0),
+                    ("step-steer", 0.5), ("ramp-steer", 1.0), ("ramp-steer", 0.5),
+                    ("brake-turn", 0.5), ("brake", 0.3), ("accelerate", 0.3), ("j-turn", 0.8))
+CACHE = Path(__file__).resolve().parent / ".cache"
+
+
+def independent_model(runs=INDEPENDENT_RUNS, seed: int = 1) -> str:
+    import independent_model as im
+
+    if not im.available():
+        return "(commonroad-vehicle-models not installed)"
+    if not (REFERENCE / "ramp-steer-mu0.3" / "vehicle.toml").is_file():
+        return "(reference logs' vehicle file not found)"
+    import pandas as pd
+
+    vehicle = load_vehicle(REFERENCE / "ramp-steer-mu0.3" / "vehicle.toml")
+    CACHE.mkdir(exist_ok=True)
+    lines = ["| maneuver | mu | most of mu used (truth) | vx | beta deg | roll deg | Fx % |"
+             " Fy axle % | Fz % | mu used | peak mu in band | 2-sigma cover |"
+             " final peak mu fl fr rl rr |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for maneuver, mu in runs:
+        path = CACHE / f"{maneuver}-mu{mu}-seed{seed}.parquet"
+        if path.is_file():
+            log = pd.read_parquet(path)
+        else:
+            log = im.simulate_log(im.maneuvers(mu)[maneuver], mu, seed=seed)
+            log.to_parquet(path)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            est = estimate(log, vehicle).frame
+        m = estimation_metrics(log, est, vehicle)
+        vals = [get(m["quantities"]) for _l, get, _t, _u in TARGETS]
+        band, cover, window = _peak_summary([m])
+        used = max((np.hypot(log[f"true_fx_{w}"], log[f"true_fy_{w}"])
+                    / log[f"true_fz_{w}"]).max() for w in WHEEL_NAMES) / mu
+        last = est.iloc[-1]
+        finals = " ".join(f"{last[f'mu_{w}']:.2f}" for w in WHEEL_NAMES)
+        band_text = "-" if window == 0 else f"{band:.2f}"
+        cover_text = "-" if window == 0 else f"{cover:.2f}"
+        lines.append(f"| {maneuver} | {mu} | {used:.2f} | {vals[0]:.3f} | {vals[1]:.2f} |"
+                     f" {vals[2]:.2f} | {vals[4]:.1f} | {vals[5]:.1f} | {vals[6]:.1f} |"
+                     f" {vals[7]:.3f} | {band_text} | {cover_text} | {finals} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="two maneuvers, two mu values")
@@ -233,6 +285,7 @@ def main(argv=None) -> int:
     print(f"\n### Reference logs (independent multibody model)\n\n{reference_logs()}\n")
     print(f"\n### Detection against the truth\n\n{detection()}\n")
     print(f"\n### Grades\n\n{grades()}\n")
+    print(f"\n### Independent model, more maneuvers\n\n{independent_model()}\n")
     print(f"(validation ran in {time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0
 

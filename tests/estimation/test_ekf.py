@@ -128,6 +128,7 @@ def test_ekf_equals_linear_kalman_filter_in_the_linear_limit(veh, tuning):
     eps = 1e-5
     x_bar = np.zeros(N_STATES)
     x_bar[S.RADIUS_FL:S.RADIUS_RR + 1] = p[P.EFFECTIVE_RADIUS]
+    x_bar[S.CORNERING_STIFFNESS] = p[P.C_ALPHA]  # its equilibrium (the generic value)
     u = np.zeros(N_INPUTS)
     a = pm.jacobian(x_bar, u, p)
     rows = [Z.YAW_RATE, Z.AX, Z.AY, Z.OMEGA_FL, Z.OMEGA_FR, Z.OMEGA_RL, Z.OMEGA_RR,

@@ -127,7 +127,7 @@ def test_braking_tells_the_mass_and_the_loads(run, cars):
 def test_the_learnt_drag_keeps_the_sideslip_on_a_car_without_drag(cars):
     """The filter's drag is the generic one until the longitudinal balance has learnt the
     car's: on a car without aerodynamic drag a wrong road load is a steady v_x' error, which
-    in a turn the v_y r term of eq. (1) would absorb as sideslip (0.26 deg of bias here and
+    in a turn the v_y r term of eq. (1) would absorb as sideslip (0.54 deg of bias here and
     0.5 deg on the reference ramp steer with the generic drag kept)."""
     nominal, truth = cars
     log = simulation.simulate("ramp-steer", mu=0.5, vehicle=truth, seed=7,
@@ -138,16 +138,27 @@ def test_the_learnt_drag_keeps_the_sideslip_on_a_car_without_drag(cars):
 
     generic = ModelTuning().drag  # kg/m
     # the road load learnt at the log's speed (drag and road force together: at one speed
-    # they are one number) is well below the generic drag's; what is left of it is the
-    # tires' rolling resistance
+    # they are one number) is below the generic drag's. The truth's is ~0 driving straight
+    # (the drive torque there is 1 N m); in the turn the tires' cornering resistance beyond
+    # what the model's Fy sin(delta) accounts for holds part of it (0.76 of the generic)
     v2 = log["true_vx"].iloc[-1] ** 2
     load = result.info["drag_final"] * v2 + result.info["road_force_final"]
-    assert load < 0.75 * generic * v2, (load, generic * v2)
+    assert load < 0.85 * generic * v2, (load, generic * v2)
     t = log["t"].to_numpy()
     steady = t > 3.0
     beta_true = np.degrees(np.arctan2(log["true_vy"], log["true_vx"]).to_numpy())
-    bias = np.mean(np.degrees(est["sideslip"].to_numpy())[steady] - beta_true[steady])
+
+    def sideslip_bias(frame):
+        return np.mean(np.degrees(frame["sideslip"].to_numpy())[steady] - beta_true[steady])
+
+    bias = sideslip_bias(est)
     assert abs(bias) < 0.15, bias
+    # with the generic drag kept (the balance's mass and road load feed only the normal
+    # forces), the same log's sideslip is off by several times more (0.54 deg measured)
+    from gripwatch.estimation.estimator import EstimatorTuning
+
+    kept = estimate(log, nominal, tuning=EstimatorTuning(mass_estimation="loads")).frame
+    assert abs(sideslip_bias(kept)) > 3.0 * abs(bias), (sideslip_bias(kept), bias)
 
 
 @pytest.mark.parametrize("grade", [0.04, -0.04])

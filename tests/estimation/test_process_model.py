@@ -99,6 +99,7 @@ def test_static_loads_sum_to_weight(veh, params):
 
 def test_standstill_is_an_equilibrium(params):
     x = np.zeros(N_STATES)
+    x[S.CORNERING_STIFFNESS] = params[P.C_ALPHA]  # at its prior: no drift
     x[S.RADIUS_FL:S.RADIUS_RR + 1] = (params[P.UNLOADED_RADIUS]
                                       - params[P.FZ0_FL:P.FZ0_FL + 4]
                                       / params[P.TIRE_STIFFNESS])
@@ -175,6 +176,7 @@ def test_tire_prior_is_linear_brush_at_small_slip_and_saturates(params):
     c_kappa Fz kappa at small slip (module docstring), at most mu Fz."""
     x = np.zeros(N_STATES)
     x[S.VX] = 20.0
+    x[S.CORNERING_STIFFNESS] = params[P.C_ALPHA]
     rad = 0.35
     x[S.RADIUS_FL:S.RADIUS_RR + 1] = rad
     u = np.zeros(N_INPUTS)

@@ -291,6 +291,12 @@ def _clamp_state(x, p):
             x[k] = 0.7 * r0
         elif x[k] > 1.1 * r0:
             x[k] = 1.1 * r0
+    # a cornering stiffness per unit load outside [4, 40] /rad is no car tire's
+    k = N_STATES - 1
+    if x[k] < 4.0:
+        x[k] = 4.0
+    elif x[k] > 40.0:
+        x[k] = 40.0
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
@@ -706,16 +712,25 @@ class FilterTuning:
     0.6 and 1.0, a perturbed car, one noise seed) and checked on a second seed; the sensor
     standard deviations in ``r`` are somewhat above the simulator's white noise to cover the
     model's own errors. Nothing was tuned on the reference logs.
+
+    Later, checked on the project's own logs (72 runs) and on logs of an independent model
+    (``validation/independent_model.py``): ``vy``'s process noise is small (1e-3) because the
+    log format's ``ay`` is gravity-free, so ``vy' = ay - r vx`` is exact but for the sensors'
+    noise and bias; the lateral accelerometer's bias prior is 0.03 m/s^2 (an automotive MEMS
+    sensor's, and above the simulator's 0.02), since a too-confident bias prior then drifts
+    ``vy`` in a long slide; the longitudinal one stays 0.01, as an offset there is one number
+    with the road force (a grade) that the longitudinal balance learns. The cornering
+    stiffness starts at the generic 14 /rad with a sigma of 4 (real tires: 12-25).
     """
 
     model: ModelTuning = field(default_factory=ModelTuning)
     q: dict = field(default_factory=lambda: {
-        "vx": 1e-2, "vy": 1e-2, "yaw_rate": 1e-3,
+        "vx": 1e-2, "vy": 1e-3, "yaw_rate": 1e-3,
         "heave": 1e-9, "heave_rate": 1e-2, "pitch": 1e-9, "pitch_rate": 3e-4,
         "roll": 1e-9, "roll_rate": 3e-2, "omega": 1.0, "radius": 1e-8,
         "fx": 1e4, "fx_rate": 3e8, "fy": 1e4, "fy_rate": 1e9,
         "bias_yaw_rate": 1e-12, "bias_ax": 1e-8, "bias_ay": 1e-8, "bias_roll_rate": 1e-12,
-        "bias_pitch_rate": 1e-12,
+        "bias_pitch_rate": 1e-12, "cornering_stiffness": 0.01,
     })
     q_omega_no_drive_torque: float = 400.0
     # With a roll-rate gyro its integral holds the roll angle better than the roll model,
@@ -727,8 +742,8 @@ class FilterTuning:
         "heave": 0.01, "heave_rate": 0.05, "pitch": 0.01, "pitch_rate": 0.05,
         "roll": 0.01, "roll_rate": 0.05, "omega": 1.0, "radius": 0.005,
         "fx": 500.0, "fx_rate": 2000.0, "fy": 500.0, "fy_rate": 2000.0,
-        "bias_yaw_rate": 1e-4, "bias_ax": 0.01, "bias_ay": 0.01, "bias_roll_rate": 1e-4,
-        "bias_pitch_rate": 1e-4,
+        "bias_yaw_rate": 1e-4, "bias_ax": 0.01, "bias_ay": 0.03, "bias_roll_rate": 1e-4,
+        "bias_pitch_rate": 1e-4, "cornering_stiffness": 4.0,
     })
     var_max: dict = field(default_factory=lambda: {
         "vx": 10.0, "vy": 10.0, "yaw_rate": 1.0,
@@ -736,7 +751,7 @@ class FilterTuning:
         "roll": 0.1, "roll_rate": 1.0, "omega": 100.0, "radius": 0.02,
         "fx": 2e4, "fx_rate": 1e5, "fy": 2e4, "fy_rate": 1e5,
         "bias_yaw_rate": 0.01, "bias_ax": 0.5, "bias_ay": 0.5, "bias_roll_rate": 0.01,
-        "bias_pitch_rate": 0.01,
+        "bias_pitch_rate": 0.01, "cornering_stiffness": 6.0,
     })
     var_min_fraction: float = 1e-12
     r: tuple = (0.1, 0.01, 0.15, 0.15, 0.1, 0.1, 0.1, 0.1, 0.01, 0.01) + (0.0,) * 8
@@ -801,6 +816,7 @@ def initial_state(first_sample, vehicle, tuning: FilterTuning | None = None,
         return default if math.isnan(v) else v
 
     x = np.zeros(N_STATES)
+    x[S.CORNERING_STIFFNESS] = p[pm.P.C_ALPHA]
     speed = get("speed")
     x[S.VX] = speed
     x[S.YAW_RATE] = get("yaw_rate")

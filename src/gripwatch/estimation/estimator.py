@@ -618,7 +618,7 @@ def run_kernel(
 _STATE_COLUMNS = (
     ("vx", S.VX), ("vy", S.VY), ("yaw_rate", S.YAW_RATE), ("roll", S.ROLL),
     ("pitch", S.PITCH), ("roll_rate", S.ROLL_RATE), ("pitch_rate", S.PITCH_RATE),
-    ("heave", S.HEAVE),
+    ("heave", S.HEAVE), ("cornering_stiffness", S.CORNERING_STIFFNESS),
 )
 
 

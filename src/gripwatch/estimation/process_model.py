@@ -6,7 +6,7 @@ on the body with moments about the (sprung-mass) centre of gravity, ISO 8855 axe
 y left, z up, yaw and steer positive left, roll positive right side down, pitch positive nose
 down. All SI.
 
-State ``x`` (index map :class:`S`, 38 entries)::
+State ``x`` (index map :class:`S`, 39 entries)::
 
     vx, vy            m/s    CG velocity in the vehicle frame
     yaw_rate          rad/s
@@ -19,6 +19,9 @@ State ``x`` (index map :class:`S`, 38 entries)::
     fy_XX, fy_rate_XX N, N/s lateral tire force in the wheel frame and its derivative
     bias_yaw_rate, bias_ax, bias_ay, bias_roll_rate, bias_pitch_rate
                              offsets of those sensors (Gauss-Markov, time constant tau_bias)
+    cornering_stiffness 1/rad the tires' cornering stiffness per unit normal load, as the
+                             lateral tire prior uses it (Gauss-Markov about the generic
+                             c_alpha, time constant tau_cornering_stiffness)
 
 Input ``u`` (:class:`U`): road-wheel steer angle of the front wheels, drive torque per wheel,
 brake torque magnitude per wheel.
@@ -78,6 +81,15 @@ Where this departs from the paper (see also shared/spec/paper-notes.md):
   (another road friction) leaves the split between wheels right; see :func:`prior_sigma`.
   Generic values: c_alpha = 14 /rad and c_kappa = 15 per unit load (passenger-car radial
   tires), chosen before the simulator existed and left there.
+- The lateral prior's cornering stiffness is a state (``cornering_stiffness``, one for the
+  four tires), starting at the generic c_alpha and drawn back to it only over
+  ``tau_cornering_stiffness``: real tires span 12-25 /rad per unit load, and a stiffness
+  wrong by half makes every slip angle, so the sideslip, wrong by as much. The filter learns
+  it where the tire prior and the kinematics disagree: ``vy`` integrates ``ay - r vx``
+  (exact for the log format's gravity-free ``ay``), and in a turn only one stiffness makes
+  the slip angles that kinematics implies carry the measured lateral forces. Sensors give
+  it in transients and, from straight driving where every tire's slip is ~0, through the
+  build-up of a turn.
 
 Discretisation is left to ``ekf.py``; this module gives the continuous ``f(x, u, p)`` and its
 Jacobian, and the measurement functions with their sparse Jacobian rows.
@@ -137,6 +149,7 @@ class S(IntEnum):
     BIAS_AY = 35
     BIAS_ROLL_RATE = 36
     BIAS_PITCH_RATE = 37
+    CORNERING_STIFFNESS = 38
 
 
 N_STATES = len(S)
@@ -144,7 +157,7 @@ STATE_NAMES: tuple[str, ...] = tuple(s.name.lower() for s in S)
 STATE_UNITS: tuple[str, ...] = (
     ("m/s", "m/s", "rad/s", "m", "m/s", "rad", "rad/s", "rad", "rad/s")
     + ("rad/s",) * 4 + ("m",) * 4 + ("N",) * 4 + ("N/s",) * 4 + ("N",) * 4 + ("N/s",) * 4
-    + ("rad/s", "m/s^2", "m/s^2", "rad/s", "rad/s")
+    + ("rad/s", "m/s^2", "m/s^2", "rad/s", "rad/s") + ("1/rad",)
 )
 
 
@@ -247,7 +260,8 @@ class P(IntEnum):
     PRIOR_SIGMA_LOCKED = 59   # sigma of a locked wheel's longitudinal prior, share of Fz
     ROLLING_SLIP_STD = 60     # slip sigma of the rolling pseudo-measurement (<= 0: off)
     ROAD_FORCE = 61           # N, road load that does not grow with speed (grade; callers set it)
-    N = 62
+    TAU_CORNERING = 62        # s, the cornering-stiffness state relaxes to C_ALPHA so slowly
+    N = 63
 
 
 N_PARAMS = int(P.N)
@@ -263,7 +277,8 @@ class ModelTuning:
         radius_load_factor: c_R in the radius prior R0 - c_R Fz / k_t (1: loaded radius).
         omega_eps: rad/s, smoothing of the brake torque's sign at standstill.
         slip_speed: m/s, v0 in sqrt(v^2 + v0^2), the denominator of the slips.
-        c_alpha: 1/rad, cornering stiffness per unit normal load of the linear tire prior.
+        c_alpha: 1/rad, cornering stiffness per unit normal load of the linear tire prior:
+            the initial value and the prior of the ``cornering_stiffness`` state.
         c_kappa: -, longitudinal slip stiffness per unit normal load.
         prior_sigma_floor: N, smallest standard deviation of the lateral tire prior.
         prior_sigma_floor_x: -, smallest standard deviation of the longitudinal prior, as a
@@ -271,6 +286,8 @@ class ModelTuning:
         prior_fade_speed: m/s, the longitudinal prior is multiplied by v^2 / (v^2 + v_f^2).
         prior_sigma_locked: -, standard deviation of a locked wheel's longitudinal prior, as a
             share of the load (locked wheels share one sliding friction).
+        tau_cornering_stiffness: s, correlation time of the cornering-stiffness state (it
+            relaxes to c_alpha, its prior, this slowly).
         gravity_arm_to_ground: the arm of the displaced sprung mass's gravity moment is the CG
             height above the ground (roll/pitch axes at the ground, True) or above the wheel
             centres (False).
@@ -303,6 +320,7 @@ class ModelTuning:
     prior_fz_min_fraction: float = 0.05
     drag: float = 0.4
     tau_bias: float = 600.0
+    tau_cornering_stiffness: float = 600.0
     lock_omega: float = 2.0
     lock_width: float = 0.3
     tau_lock: float = 0.2
@@ -381,6 +399,7 @@ def pack_params(vehicle, tuning=None) -> np.ndarray:
     p[P.PRIOR_SIGMA_LOCKED] = mt.prior_sigma_locked
     p[P.ROLLING_SLIP_STD] = mt.rolling_slip_std
     p[P.ROAD_FORCE] = 0.0
+    p[P.TAU_CORNERING] = mt.tau_cornering_stiffness
     return p
 
 
@@ -393,6 +412,7 @@ _VX, _VY, _R = 0, 1, 2
 _ZS, _ZSD, _TH, _THD, _PH, _PHD = 3, 4, 5, 6, 7, 8
 _OM, _RAD, _FX, _FXD, _FY, _FYD = 9, 13, 17, 21, 25, 29
 _BR, _BAX, _BAY, _BP, _BT = 33, 34, 35, 36, 37
+_CA = 38
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
@@ -543,6 +563,7 @@ def f_into(x, u, p, xdot):
     tau_b = p[52]
     for k in range(_BR, _BT + 1):
         xdot[k] = -x[k] / tau_b
+    xdot[_CA] = -(x[_CA] - p[44]) / p[62]
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
@@ -587,6 +608,7 @@ def jacobian_fill(x, u, p, a):
     a[_THD, _VX] = arm_u * a[_VX, _VX] / ipitch
     for k in range(_BR, _BT + 1):
         a[k, k] = -1.0 / p[52]
+    a[_CA, _CA] = -1.0 / p[62]
     a[_VY, _VX] = -x[_R]
     a[_VY, _R] = -x[_VX]
     a[_ZS, _ZSD] = 1.0
@@ -874,7 +896,7 @@ def measurement_row(k, x, u, p, idx, val):
         thg = math.tanh((spin - p[54]) / p[55])
         gamma = 0.5 * (1.0 + thg)
         dgamma = 0.5 * (1.0 - thg * thg) / p[55] * om / spin
-        ca = gamma * p[44] + (1.0 - gamma) * mu
+        ca = gamma * x[_CA] + (1.0 - gamma) * mu
         tq = math.tanh(ca * alpha / mu)
         prior = -mu * fz * tq  # brush-like: linear -ca Fz alpha at small slip, saturating
         h = x[_FY + i] - prior
@@ -893,8 +915,10 @@ def measurement_row(k, x, u, p, idx, val):
         idx[3] = _R
         val[3] = gr
         idx[4] = _OM + i
-        val[4] = fz * sech2 * alpha * (p[44] - mu) * dgamma
-        nnz = 5
+        val[4] = fz * sech2 * alpha * (x[_CA] - mu) * dgamma
+        idx[5] = _CA
+        val[5] = fz * sech2 * alpha * gamma
+        nnz = 6
         coef = mu * tq
     else:
         om = x[_OM + i]

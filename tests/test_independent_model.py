@@ -1,0 +1,112 @@
+"""The estimator on a car it was not built around: the CommonRoad multi-body model.
+
+``validation/independent_model.py`` writes sensor logs from the CommonRoad vehicle models'
+multi-body model (parameter set 2, PAC2002-style tires). These tests check first that it is
+the model behind the team's reference logs (replaying their inputs gives their truth), then
+that the estimator holds the issue's targets on a maneuver the reference logs do not have.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+pytest.importorskip("vehiclemodels")
+
+from gripwatch.estimation import estimate  # noqa: E402
+from gripwatch.estimation.metrics import estimation_metrics  # noqa: E402
+from gripwatch.model.params import load_vehicle  # noqa: E402
+from gripwatch.wheels import WHEEL_NAMES  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ROOT.parent / "shared" / "data" / "reference-logs"
+
+
+def _load_generator():
+    spec = importlib.util.spec_from_file_location(
+        "independent_model", ROOT / "validation" / "independent_model.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["independent_model"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+im = _load_generator()
+
+
+def _reference_vehicle():
+    path = REFERENCE / "ramp-steer-mu0.3" / "vehicle.toml"
+    if not path.is_file():
+        pytest.skip(f"reference logs not found at {REFERENCE}")
+    return load_vehicle(path)
+
+
+def test_replaying_the_reference_ramp_steer_gives_its_truth():
+    """The reference log's own steering and drive torque, 12 s of it, through the generator."""
+    _reference_vehicle()
+    ref = pd.read_csv(REFERENCE / "ramp-steer-mu0.3" / "log.csv")
+    ref = ref[ref["t"] <= 12.0].reset_index(drop=True)
+    p = im.parameters(0.3)
+    t = ref["t"].to_numpy()
+    steer = ref["steer"].to_numpy()
+    # the model's drive torque m R a goes half to each rear wheel (T_se = 0)
+    accel = 2.0 * ref["drive_torque_rl"].to_numpy() / (p.m * p.R_w)
+    maneuver = im.Maneuver("replay", 12.0, lambda s: float(np.interp(s, t, steer)),
+                           accel=lambda s: float(np.interp(s, t, accel)))
+    log = im.simulate_log(maneuver, 0.3, seed=0)
+    late = ref["t"].to_numpy() > 6.0
+    assert np.abs(log["true_vy"] - ref["true_vy"])[late].max() < 0.02
+    for w in WHEEL_NAMES:
+        fz = ref[f"true_fz_{w}"]
+        assert (np.abs(log[f"true_fz_{w}"] - fz) / fz)[late].max() < 0.01, w
+        fy = ref[f"true_fy_{w}"]
+        assert (np.abs(log[f"true_fy_{w}"] - fy)[late] / fy[late].abs().max()).max() < 0.03, w
+        # ISO wheel naming: the outer (right) wheels of this left turn carry more load
+    assert (log["true_fz_fr"][late] > log["true_fz_fl"][late]).all()
+    assert (log["true_roll"][late] > 0).all()  # a left turn rolls the body right side down
+
+
+def test_the_tire_forces_balance_the_wheel_spin():
+    """The truth Fx the generator recomputes is the model's: eq. (7) of any wheel model,
+    I_w omega' = T - R Fx, holds on the logged truth to the RK4 step's accuracy."""
+    maneuver = im.maneuvers(0.8)["brake-turn"]
+    log = im.simulate_log(maneuver, 0.8, seed=0)
+    p = im.parameters(0.8)
+    dt = log["t"].diff().to_numpy()[1:]
+    for w in WHEEL_NAMES:
+        omega = log[f"true_omega_{w}"].to_numpy()
+        domega = np.diff(omega) / dt
+        torque = (log[f"drive_torque_{w}"] - np.sign(omega) * log[f"brake_torque_{w}"]).to_numpy()
+        fx = log[f"true_fx_{w}"].to_numpy()
+        implied = 0.5 * (fx[1:] + fx[:-1])
+        model = (0.5 * (torque[1:] + torque[:-1]) - p.I_y_w * domega) / p.R_w
+        scale = np.abs(fx).max()
+        assert np.percentile(np.abs(implied - model), 95) < 0.02 * scale, w
+
+
+def test_the_estimator_holds_its_targets_on_the_foreign_car_s_lane_change():
+    """A double lane change on mu 0.8 (not among the reference logs), standard sensors, the
+    reference logs' vehicle file: states and forces within the issue's targets, the peak
+    friction found within 0.1 once the tires have probed it."""
+    vehicle = _reference_vehicle()
+    log = im.simulate_log(im.maneuvers(0.8)["lane-change"], 0.8, seed=3)
+    est = estimate(log, vehicle).frame
+    q = estimation_metrics(log, est, vehicle)["quantities"]
+    assert q["vx"]["rmse"] <= 0.1
+    assert math.degrees(q["sideslip"]["rmse"]) <= 0.5
+    assert math.degrees(q["roll"]["rmse"]) <= 0.3
+    for w in WHEEL_NAMES:
+        assert q[f"fx_{w}"]["rmse_pct"] <= 5.0, w
+        assert q[f"fz_{w}"]["rmse_pct"] <= 5.0, w
+    for axle in ("front", "rear"):
+        assert q[f"fy_{axle}"]["rmse_pct"] <= 5.0, axle
+    last = est.iloc[-1]
+    for w in WHEEL_NAMES:
+        assert abs(last[f"mu_{w}"] - 0.8) < 0.1, w
+        assert abs(last[f"mu_{w}"] - 0.8) < 2.0 * last[f"mu_{w}_std"] + 0.02, w
