@@ -90,13 +90,19 @@ def test_the_tire_forces_balance_the_wheel_spin():
         assert np.percentile(np.abs(implied - model), 95) < 0.02 * scale, w
 
 
-def test_the_estimator_holds_its_targets_on_the_foreign_car_s_lane_change():
-    """A double lane change on mu 0.8 (not among the reference logs), standard sensors, the
-    reference logs' vehicle file: states and forces within the issue's targets, the peak
-    friction found within 0.1 once the tires have probed it."""
+@pytest.fixture(scope="module")
+def lane_change():
+    """A double lane change on mu 0.8 (not among the reference logs) and its estimate
+    (standard sensors, the reference logs' vehicle file)."""
     vehicle = _reference_vehicle()
     log = im.simulate_log(im.maneuvers(0.8)["lane-change"], 0.8, seed=3)
-    est = estimate(log, vehicle).frame
+    return vehicle, log, estimate(log, vehicle).frame
+
+
+def test_the_estimator_holds_its_targets_on_the_foreign_car_s_lane_change(lane_change):
+    """States and forces within the issue's targets, the peak friction found within 0.1
+    once the tires have probed it."""
+    vehicle, log, est = lane_change
     q = estimation_metrics(log, est, vehicle)["quantities"]
     assert q["vx"]["rmse"] <= 0.1
     assert math.degrees(q["sideslip"]["rmse"]) <= 0.5
@@ -110,3 +116,31 @@ def test_the_estimator_holds_its_targets_on_the_foreign_car_s_lane_change():
     for w in WHEEL_NAMES:
         assert abs(last[f"mu_{w}"] - 0.8) < 0.1, w
         assert abs(last[f"mu_{w}"] - 0.8) < 2.0 * last[f"mu_{w}_std"] + 0.02, w
+
+
+def test_the_filter_learns_the_foreign_tires_cornering_stiffness(lane_change):
+    """This car's tires have 21.9 /rad of cornering stiffness per unit load (its PKY1, no
+    load dependence), the filter's generic prior 14: the stiffness state moves at least half
+    the way in the lane change; in a step steer (mu 0.5) the sideslip is better for it than
+    with the stiffness held at the prior (0.024 against 0.054 deg RMSE, measured; in the
+    independent ramp steers 0.21 against 0.41 and 0.28 against 0.66)."""
+    from gripwatch.estimation.ekf import FilterTuning
+    from gripwatch.estimation.estimator import EstimatorTuning
+
+    vehicle, log, est = lane_change
+    true_stiffness = -im.parameters(0.8).tire.p_ky1
+    learnt = est["cornering_stiffness"].iloc[-1]
+    assert abs(learnt - true_stiffness) < 0.5 * abs(14.0 - true_stiffness), learnt
+    ft = FilterTuning()
+    held = FilterTuning(q={**ft.q, "cornering_stiffness": 1e-12},
+                        p0={**ft.p0, "cornering_stiffness": 1e-6})
+    step = im.simulate_log(im.maneuvers(0.5)["step-steer"], 0.5, seed=3)
+    est_learnt = estimate(step, vehicle).frame
+    est_held = estimate(step, vehicle, tuning=EstimatorTuning(filter=held)).frame
+    assert (est_held["cornering_stiffness"] - 14.0).abs().max() < 1e-3
+    beta_true = np.arctan2(step["true_vy"], step["true_vx"])
+
+    def rmse(frame):
+        return float(np.sqrt(np.mean((frame["sideslip"] - beta_true) ** 2)))
+
+    assert rmse(est_learnt) < 0.7 * rmse(est_held), (rmse(est_learnt), rmse(est_held))
