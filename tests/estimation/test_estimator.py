@@ -288,3 +288,18 @@ def test_a_wheel_that_lifts_and_spins_does_not_teach_the_rolling_radius():
     true_sx = kappa / (1.0 + kappa)
     offset = np.mean(est["slip_x_fr"].to_numpy()[after] - true_sx[after])
     assert abs(offset) < 0.01
+
+
+def test_reference_ramp_steer_ends_with_every_wheel_s_peak_friction_within_0_1():
+    """Issue 3: on the independent model's mu 0.3 ramp steer (a car the estimator was not
+    built around, its own vehicle file) the peak friction at the end is within 0.1 of the
+    truth on every wheel, with a 2-sigma band that covers it."""
+    folder = REFERENCE_LOGS / "ramp-steer-mu0.3"
+    if not (folder / "log.csv").is_file():
+        pytest.skip("reference log ramp-steer-mu0.3 not available")
+    log = pd.read_csv(folder / "log.csv")
+    last = estimate(log, load_vehicle(folder / "vehicle.toml")).frame.iloc[-1]
+    for w in ("fl", "fr", "rl", "rr"):
+        error = last[f"mu_{w}"] - log[f"true_mu_{w}"].iloc[-1]
+        assert abs(error) < 0.1, (w, last[f"mu_{w}"])
+        assert abs(error) < 2.0 * last[f"mu_{w}_std"], (w, last[f"mu_{w}_std"])
