@@ -220,9 +220,11 @@ def grades(runs=(("brake", 0.8), ("lane-change", 0.8), ("ramp-steer", 0.5)),
     return "\n".join(lines)
 
 
-INDEPENDENT_RUNS = (("lane-change", 0.8), ("lane-change", 0.5), ("sine-dwell", 1.0),
-                    ("step-steer", 0.5), ("ramp-steer", 1.0), ("ramp-steer", 0.5),
-                    ("brake-turn", 0.5), ("brake", 0.3), ("accelerate", 0.3), ("j-turn", 0.8))
+INDEPENDENT_RUNS = (("lane-change", 0.8), ("lane-change", 0.5), ("lane-change", 0.3),
+                    ("sine-dwell", 1.0), ("sine-dwell", 0.5), ("step-steer", 1.0),
+                    ("step-steer", 0.5), ("ramp-steer", 1.0), ("ramp-steer", 0.8),
+                    ("ramp-steer", 0.5), ("brake-turn", 0.8), ("brake-turn", 0.5),
+                    ("brake", 0.3), ("accelerate", 0.3), ("j-turn", 0.8))
 CACHE = Path(__file__).resolve().parent / ".cache"
 
 

@@ -20,11 +20,12 @@ class Wheel:
         self.last = np.zeros(3)
         self.scratch = np.empty(pf.SCRATCH_SIZE)
 
-    def feed(self, y, sx, sy, fz=4000.0, dt=0.04, slip_var=1e-6):
+    def feed(self, y, sx, sy, fz=4000.0, dt=0.04, slip_var=1e-6, force_bias_var=0.0):
         fx = y * fz * (sx / max(np.hypot(sx, sy), 1e-12)) if (sx or sy) else 0.0
         fy = np.sqrt(max((y * fz) ** 2 - fx * fx, 0.0))
         pf.peak_friction_update(self.state, 0, self.p, self.mus, dt, fx, fy, fz, 50.0**2,
-                                50.0**2, sx, sy, slip_var, slip_var, self.last, self.scratch)
+                                50.0**2, sx, sy, slip_var, slip_var, self.last, self.scratch,
+                                0.0, force_bias_var)
 
     def moments(self):
         return pf.peak_friction_moments(self.state, 0, self.mus, self.p)
@@ -120,6 +121,26 @@ def test_friction_in_use_above_the_estimate_lifts_it_at_once(rng):
     for _ in range(12):  # 0.5 s on a grippier surface, the tire uses 0.6
         w.feed(0.6 + rng.normal(0, 0.01), 0.0, 0.04)
     assert w.moments()[0] > 0.55
+
+
+def test_a_force_with_a_model_bias_is_not_a_confident_lower_bound(rng):
+    """An inner wheel whose share of the axle's force is a model (twice the truth on the
+    independent car): counted as a slow bias, its friction in use no longer pins the peak
+    friction from below; the same points without it do."""
+    plain, biased = Wheel(), Wheel()
+    for s in np.linspace(0.0, 4.0 * 0.8 / 20.0, 250):  # into saturation at 0.8
+        y = tire(0.8, s) + rng.normal(0, 0.01)
+        plain.feed(y, 0.0, s)
+        biased.feed(y, 0.0, s, force_bias_var=(0.3 * 0.8 * 4000.0) ** 2)
+    (m_plain, sd_plain), (m_biased, sd_biased) = plain.moments(), biased.moments()
+    assert abs(m_plain - 0.8) < 0.05 and abs(m_biased - 0.8) < 0.05  # same centre
+    assert sd_biased > 1.5 * sd_plain  # measured: 0.086 against 0.051
+    # the biased wheel's posterior keeps weight below the friction it seems to use
+    marg = np.empty(pf.N_MU)
+    pf.marginal(biased.state, 0, marg)
+    below = marg[biased.mus < 0.75].sum() / marg.sum()
+    pf.marginal(plain.state, 0, marg)
+    assert below > 0.1 > 100.0 * marg[plain.mus < 0.75].sum() / marg.sum()
 
 
 def test_a_lower_surface_shows_once_the_tire_saturates_there(rng):

@@ -94,8 +94,8 @@ N_MISC = 8
 # loop configuration vector
 (C_MAX_DT, C_FEEDBACK, C_RLS_TAU, C_RLS_P0, C_RLS_PMAX, C_TRANSFER_STD, C_STATIC_STD,
  C_FREE_ROLL, C_RADIUS_TAU, C_RADIUS_STD, C_FORCE_LAG, C_LOAD_SPLIT, C_MASS, C_FZ_FLOOR,
- C_PITCH_DYN, C_SPLIT_KY_PEAK) = range(16)
-N_CFG = 16
+ C_PITCH_DYN, C_SPLIT_KY_PEAK, C_SPLIT_STD) = range(17)
+N_CFG = 17
 Z_OMEGA = int(pm.Z.OMEGA_FL)
 Z_AX = int(pm.Z.AX)
 U_DRIVE = int(pm.U.DRIVE_TORQUE_FL)
@@ -164,6 +164,15 @@ class EstimatorTuning:
             floor of the mass's one-sigma once it is learnt.
         pitch_dynamics: the front/rear load transfer goes through the body's pitch mode
             (``normal_forces.normal_forces_dynamic``); False: quasi-static.
+        split_model_std: with ``load_split``, the one-sigma error of the split's departure
+            from the load-proportional share, as a fraction of that departure (the same force,
+            of opposite signs, on the two wheels). The departure comes from the assumed load
+            dependence of the cornering stiffness (``split_stiffness_peak_load``): right for
+            tires like the project's, wrong for a tire whose stiffness is proportional to its
+            load (the independent model's, where the brush split gave the inner tire of a hard
+            turn twice its share and a confidently high peak friction). At the limit the
+            split is by sliding force and the departure vanishes. It is a slow bias: the
+            peak-friction update counts it with the normal force's correlation time.
         fz_floor: the friction in use |F| / Fz takes Fz at least this share of the static
             load (near lift-off the ratio is ill-conditioned; the ``fz_XX`` columns are not
             floored, so a lift-off still shows there and in the LTR).
@@ -190,6 +199,7 @@ class EstimatorTuning:
     torque_rel_std: float = 0.02
     fz_floor: float = 0.05
     pitch_dynamics: bool = True
+    split_model_std: float = 1.0
 
     def config(self) -> np.ndarray:
         c = np.empty(N_CFG)
@@ -209,6 +219,7 @@ class EstimatorTuning:
         c[C_FZ_FLOOR] = self.fz_floor
         c[C_PITCH_DYN] = 1.0 if self.pitch_dynamics else 0.0
         c[C_SPLIT_KY_PEAK] = self.split_stiffness_peak_load
+        c[C_SPLIT_STD] = self.split_model_std
         return c
 
 
@@ -478,6 +489,7 @@ def run_kernel(
             w_l = max(fz[il], 0.0) * d_l
             w_r = max(fz[ir], 0.0) * d_r
             share_l = w_l / (w_l + w_r) if w_l + w_r > 1.0 else 0.5
+            load_share_l = share_l
             ky_peak = cfg[C_SPLIT_KY_PEAK]
             if ky_peak > 0.0 and w_l > 1.0 and w_r > 1.0:
                 # short of the limit the tires share by cornering stiffness, higher per unit
@@ -503,9 +515,16 @@ def run_kernel(
                     share = share_l if i == il else 1.0 - share_l
                     fy_split[0, i] = share * total
                     fy_split[1, i] = share * share * var_total
+                    # the split is a model (unobservable: paper-notes.md). Its departure from
+                    # the load-proportional share (the brush curves' stiffness per unit load)
+                    # is the doubtful part; its error, the same force on both wheels with
+                    # opposite signs, is a slow bias
+                    bias = cfg[C_SPLIT_STD] * (share_l - load_share_l) * total
+                    fy_split[2, i] = bias * bias
                 else:
                     fy_split[0, i] = x[S.FY_FL + i]
                     fy_split[1, i] = cov[S.FY_FL + i, S.FY_FL + i]
+                    fy_split[2, i] = 0.0
         changed = 0  # bit i: wheel i's posterior changed in this step
         for i in range(4):
             fx = x[S.FX_FL + i]
@@ -532,16 +551,18 @@ def run_kernel(
                     if fres > 1e-6:
                         fvar = (fx * fx * cov[ix, ix] + fy * fy * fy_split[1, i]) / (fres * fres)
                         frate = (fx * x[S.FX_RATE_FL + i] + fy * x[S.FY_RATE_FL + i]) / fres
+                        split_var = fy * fy * fy_split[2, i] / (fres * fres)
                     else:
                         fvar = 0.5 * (cov[ix, ix] + fy_split[1, i])
                         frate = 0.0
+                        split_var = 0.5 * fy_split[2, i]
                     # in a fast transient the filtered force lags the slip (which comes from
                     # the wheel speed at once): a lag of force_lag seconds, as variance
                     fvar += (cfg[C_FORCE_LAG] * frate) ** 2
                     pf.peak_friction_update(pf_state, i, pf_p, mus, elapsed, fx, fy, fz[i],
                                             fvar, fz_std[i] ** 2, sx, sy, vsx, vsy,
                                             pf_last_point[i], pf_scratch,
-                                            p_loads[P.FZ0_FL + i])
+                                            p_loads[P.FZ0_FL + i], split_var)
                     clock[K_PF_LAST + i] = tk
                     clock[K_MU_STALE + i] = 1.0
             if clock[K_MU_STALE + i] > 0.0:
@@ -805,7 +826,7 @@ class Estimator:
         self.jac_cols = np.empty(nf.N_JAC, dtype=np.int64)
         nf.jacobian_states(self.jac_cols)
         self.ltr_grad = np.empty(nf.N_JAC)
-        self.fy_split = np.empty((2, 4))
+        self.fy_split = np.zeros((3, 4))  # force, its variance, the split's bias variance
         # the mass: observable where each wheel's force follows from eq. (7), i.e. with the
         # wheel speeds and all the torques; else it stays the vehicle file's
         tun = self.tuning

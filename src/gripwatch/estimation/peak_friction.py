@@ -497,6 +497,7 @@ def peak_friction_update(
     last_point: np.ndarray,
     scratch: np.ndarray,
     static_load: float = 0.0,
+    force_bias_var: float = 0.0,
 ) -> bool:
     """One measurement update of one wheel's posterior (in place). Returns whether it ran.
 
@@ -505,8 +506,10 @@ def peak_friction_update(
     the normal force; ``last_point`` (3,) holds this wheel's last used (y, s_x, s_y) and is
     updated. ``static_load`` (N) is the wheel's static load: the bins' mu is the road's
     friction at that load, and the tire's peak at the current load is
-    ``mu (1 + load_sensitivity (Fz / static_load - 1))`` (0: no load sensitivity). The
-    caller applies the speed and period gates.
+    ``mu (1 + load_sensitivity (Fz / static_load - 1))`` (0: no load sensitivity).
+    ``force_bias_var`` (N^2) is a slowly varying error of the resultant force beside its
+    noise (the model error of an axle's left/right split): it counts with the normal force's
+    correlation time. The caller applies the speed and period gates.
     """
     _diffuse(state, wheel, p, elapsed, scratch)
     fz = normal_force
@@ -520,7 +523,8 @@ def peak_friction_update(
     # noise of y = |F|/Fz: force noise and normal-force noise, each relative
     fvar = force_var + p[PF.FORCE_STD_FLOOR] ** 2
     var_y = fvar / (fz * fz) + p[PF.Y_STD_FLOOR] ** 2  # force noise: short-lived
-    var_z = y * y * normal_force_var / (fz * fz)  # normal-force error: a slow bias
+    # normal-force error and the force's model bias: slow
+    var_z = (y * y * normal_force_var + force_bias_var) / (fz * fz)
     vsx = slip_x_var + p[PF.SLIP_X_STD_FLOOR] ** 2
     vsy = slip_y_var + p[PF.SLIP_Y_STD_FLOOR] ** 2
     # real tires lose peak friction with load (5-10 % per doubling of the load)
