@@ -6,7 +6,7 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
 - Time update: the state by one Euler step of eq. (14); the covariance by the discrete
   ``P = F P F' + Qd`` with ``F = I + A dt`` and ``Qd = diag(q) dt`` (not eq. (13)'s Euler step
   of the continuous Riccati equation, which can lose positive definiteness). ``F P F'`` is
-  formed from the few non-zeros of A (about 100 off the diagonal, of 1444), in two passes of
+  formed from the few non-zeros of A (about 100 off the diagonal, of 1521), in two passes of
   sparse row combinations with a transpose between them; the diagonal of P is then held within
   ``[var_min, var_max]`` (a too-large variance is reduced by scaling its row and column, which
   keeps P positive definite).
@@ -33,12 +33,12 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
 - Dropouts: a NaN in ``z`` skips that measurement.
 
 Speed (benchmarks/run.py): about 8.6 us per 100 Hz sample on an Intel Xeon (3.6 predict +
-4.8 update), 11.6-12.2 on an AMD EPYC (there 5.3 predict, whose two sparse passes take
-1.6 each and the transpose 0.5, timed apart, and 6.0 update). The
-update's scalar rows are applied to P four at a time (``_apply_pending``: their Joseph terms
-held as (K, T, b) and each later row's ``P h'`` corrected for the pending ones), one pass
-over P per group; the last group forms only the upper triangle, then mirrored. That pass is
-now compute-bound (about 190 ns per row of 38 x 38 here). Measured and dropped: loops over a
+4.8 update), 11.6-12.2 on an AMD EPYC (there 5.3 predict, whose two sparse passes take 1.6
+each and the transpose 0.5, timed apart, and 6.0 update). The update's scalar rows are
+applied to P four at a time (``_apply_pending``: their Joseph terms held as (K, T, b) and
+each later row's ``P h'`` corrected for the pending ones), one pass over P per group; the
+last group forms only the upper triangle, then mirrored. That pass is now compute-bound
+(about 190 ns per row of 38 x 38, before the 39th state). Measured and dropped: loops over a
 triangle with a start index not known to be >= 0 (numba's negative-index test stops their
 vectorisation: slower), a compile-time-constant N in the prediction's row combinations and
 an upper-triangle second pass (both no faster), six rows per pass (no faster per row), and
@@ -170,7 +170,7 @@ def _sparse_row_combination(a, src, dst, i, diag, dt, iwork):
     """dst[i] = (1 + dt a[i, i]) src[i] + dt sum_{j in pattern(i)} a[i, j] src[j].
 
     The non-zeros are taken four at a time so that each pass over the row does four
-    multiply-adds per load and store of dst (the rows are short: N = 38).
+    multiply-adds per load and store of dst (the rows are short: N = 39).
     """
     n = src.shape[1]
     d = 1.0 + a[i, diag] * dt
