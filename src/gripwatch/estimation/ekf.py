@@ -103,6 +103,7 @@ STATUS_DOWNWEIGHTED = 3
 
 _GROUP = 4  # scalar updates applied to P together
 _ROLLING_SLIP_STD = int(pm.P.ROLLING_SLIP_STD)
+_CORNERING = int(S.CORNERING_STIFFNESS)
 _V_K = 4  # workspace vector rows: gains, T = total K - b, and b of the pending rows
 _V_T = _V_K + _GROUP
 _V_B = _V_T + _GROUP
@@ -292,11 +293,10 @@ def _clamp_state(x, p):
         elif x[k] > 1.1 * r0:
             x[k] = 1.1 * r0
     # a cornering stiffness per unit load outside [4, 40] /rad is no car tire's
-    k = N_STATES - 1
-    if x[k] < 4.0:
-        x[k] = 4.0
-    elif x[k] > 40.0:
-        x[k] = 40.0
+    if x[_CORNERING] < 4.0:
+        x[_CORNERING] = 4.0
+    elif x[_CORNERING] > 40.0:
+        x[_CORNERING] = 40.0
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
