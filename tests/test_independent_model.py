@@ -72,6 +72,36 @@ def test_replaying_the_reference_ramp_steer_gives_its_truth():
     assert (log["true_roll"][late] > 0).all()  # a left turn rolls the body right side down
 
 
+def test_replaying_the_reference_braking_gives_its_truth():
+    """The reference braking's own torques through the generator: the model's brake split
+    (66 % front) and ISO pitch (nose down positive under braking) as the log has them."""
+    _reference_vehicle()
+    ref = pd.read_csv(REFERENCE / "brake-mu0.8" / "log.csv")
+    ref = ref[ref["t"] <= 4.5].reset_index(drop=True)
+    p = im.parameters(float(ref["true_mu_fl"].iloc[0]))
+    t = ref["t"].to_numpy()
+    # the model's brake torque m R |a| goes T_sb / 2 to each front wheel
+    accel = (2.0 * ref["drive_torque_rl"] - ref["brake_torque_fl"] / (0.5 * p.T_sb)).to_numpy()
+    accel = accel / (p.m * p.R_w)
+    maneuver = im.Maneuver("replay", 4.5, lambda s: 0.0,
+                           accel=lambda s: float(np.interp(s, t, accel)))
+    log = im.simulate_log(maneuver, float(ref["true_mu_fl"].iloc[0]), seed=0)
+    braking = ref["brake_torque_fl"].to_numpy() > 100.0
+    steady = braking & (ref["t"].to_numpy() > 3.0)
+    assert steady.sum() > 100
+    for w in WHEEL_NAMES:
+        for q in ("fx", "fz"):
+            truth = ref[f"true_{q}_{w}"].to_numpy()
+            mine = log[f"true_{q}_{w}"].to_numpy()
+            scale = np.abs(truth).max()
+            # the pitch transient of the brake onset within 2 %, the steady braking 0.5 %
+            assert np.max(np.abs(mine - truth)[braking]) < 0.02 * scale, (w, q)
+            assert np.max(np.abs(mine - truth)[steady]) < 0.005 * scale, (w, q)
+    assert (log["true_pitch"].to_numpy()[braking][-50:] > 0.02).all()
+    np.testing.assert_allclose(log["brake_torque_fl"].to_numpy()[braking],
+                               ref["brake_torque_fl"].to_numpy()[braking], rtol=1e-6)
+
+
 def test_the_tire_forces_balance_the_wheel_spin():
     """The truth Fx the generator recomputes is the model's: eq. (7) of any wheel model,
     I_w omega' = T - R Fx, holds on the logged truth to the RK4 step's accuracy."""

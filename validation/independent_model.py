@@ -9,8 +9,10 @@ that ``shared/data/reference-logs/README.md`` states, so that maneuvers beyond t
 reference logs can be tried (the team keeps more such logs apart; nothing is tuned to these).
 
 Replaying the reference logs' own inputs through this module reproduces their truth closely
-(ramp steer on mu 0.3: vy within 0.01 m/s, normal forces within 0.5 %, lateral forces within
-2 %; braking: forces within 0.5 %) once three choices are made as the reference logs show them:
+(tests: the ramp steer on mu 0.3, its first 12 s, vy within 0.02 m/s, normal forces within
+1 %, lateral forces within 3 %; the braking's forces within 0.5 % in steady braking and 2 %
+through the pitch transient of its onset) once three choices are made as the reference logs
+show them:
 
 - the road friction is ``p_dx1 = p_dy1 = mu`` (the pure-slip peak at any load: the model's
   friction has no load dependence), which is the logs' ``true_mu``;
