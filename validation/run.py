@@ -20,6 +20,7 @@ Prints markdown. Nothing here is tuned: it runs the library as a user would.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import math
 import sys
 import time
@@ -239,12 +240,14 @@ def independent_model(runs=INDEPENDENT_RUNS, seed: int = 1) -> str:
 
     vehicle = load_vehicle(REFERENCE / "ramp-steer-mu0.3" / "vehicle.toml")
     CACHE.mkdir(exist_ok=True)
+    # the cached logs are the generator's: a changed generator writes new ones
+    version = hashlib.sha1(Path(im.__file__).read_bytes()).hexdigest()[:8]
     lines = ["| maneuver | mu | most of mu used (truth) | vx | beta deg | roll deg | Fx % |"
              " Fy axle % | Fz % | mu used | peak mu in band | 2-sigma cover |"
              " final peak mu fl fr rl rr |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for maneuver, mu in runs:
-        path = CACHE / f"{maneuver}-mu{mu}-seed{seed}.parquet"
+        path = CACHE / f"{maneuver}-mu{mu}-seed{seed}-{version}.parquet"
         if path.is_file():
             log = pd.read_parquet(path)
         else:
