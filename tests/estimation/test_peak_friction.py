@@ -113,6 +113,40 @@ def test_saturating_tire_identifies_mu_and_remembers_it(mu, rng):
     assert sd <= sd2 < 0.12
 
 
+def test_a_certain_slip_leaves_the_relative_slip_error_out(rng):
+    """The fit's relative slip error is bounded by the filter's slip variance: where the
+    filter is sure of the slip, the posterior is the one without it, to rounding."""
+    with_scale = Wheel()
+    white = Wheel(pf.PeakFrictionTuning(slip_scale_time=0.0))
+    for s in np.linspace(0.0, 4.0 * 0.6 / 20.0, 250):
+        y = tire(0.6, s) + rng.normal(0, 0.01)
+        with_scale.feed(y, 0.0, s, slip_var=0.0)
+        white.feed(y, 0.0, s, slip_var=0.0)
+    np.testing.assert_allclose(with_scale.state, white.state, rtol=1e-9, atol=1e-12)
+
+
+def test_the_relative_slip_error_stays_bounded_and_each_fit_consistent(rng):
+    """Fed slips that the filter holds uncertain by 20 %, each bin's (c_x, c_y, rho)
+    covariance stays positive semi-definite, rho within its bound, its variance within the
+    filter's, and the tire's friction is still found once it saturates."""
+    w = Wheel()
+    for s in np.linspace(0.0, 4.0 * 0.6 / 20.0, 250):
+        w.feed(tire(0.6, s) + rng.normal(0, 0.01), 0.0, s, slip_var=(0.2 * s) ** 2)
+    st = w.state[0]
+    G = pf.G
+    cov = np.array([[st[G.PXX], st[G.PXY], st[G.PXR]],
+                    [st[G.PXY], st[G.PYY], st[G.PYR]],
+                    [st[G.PXR], st[G.PYR], st[G.PRR]]]).transpose(2, 0, 1)
+    scale = np.sqrt(np.einsum("bii->bi", cov))
+    corr = cov / (scale[:, :, None] * scale[:, None, :] + 1e-300)
+    assert np.linalg.eigvalsh(corr).min() > -1e-9
+    bound = min(0.2, pf.PeakFrictionTuning().slip_scale_max)
+    assert np.abs(st[G.RHO]).max() <= bound
+    assert st[G.PRR].max() <= bound**2 * (1 + 1e-9)
+    mean, sd = w.moments()
+    assert abs(mean - 0.6) < 0.1 and abs(mean - 0.6) < 2 * sd
+
+
 def test_friction_in_use_above_the_estimate_lifts_it_at_once(rng):
     w = Wheel()
     for s in np.linspace(0.0, 0.05, 250):

@@ -58,6 +58,32 @@ Stiffness
     with an implausible stiffness for free. Where the tire slides (``x`` large) the
     stiffness gets no update, as there it has no effect.
 
+The filter's slip error
+    The lateral slip comes from the filter's sideslip, whose error is slow and a share of
+    the slip: in a quasi-static turn the lateral accelerometer's bias and the cornering
+    stiffness trade against each other until the turn settles, so the slips of a whole
+    build-up are too large (or too small) by one share, as large as the filter's own
+    variance says. Counted as white slip noise this error averages away: on the CommonRoad
+    car's ramp steers the slips were too large by a third while the tires were linear and
+    right at the limit, a curve that bends too little, and mu read 1.1-1.16 +- 0.05-0.07 on
+    roads of 0.8 and 1.0. So each bin's filter carries a third state beside its stiffnesses,
+    the relative slip error ``rho`` (``s_y (1 + rho)`` enters the shape): a Gauss-Markov
+    process of correlation time ``slip_scale_time``, relaxing to the filter's current
+    relative slip variance ``var(s_y) / s_y^2`` (the slip floored at 0.01, where an error is
+    an offset rather than a share) capped at ``slip_scale_max^2``; the filter's slip
+    variance then leaves the white slip noise. No prior penalty is charged on ``rho``: its
+    variance bounds it to what the filter admits, and a penalty favoured the bins that
+    ignore the filter's error. The cap trades honesty for speed: where the filter's sideslip
+    sigma overstates its error (the reference ramp steer at its limit: 2-3 times; the
+    CommonRoad ramp steers' build-up: 0.8-0.9 times, its limit 2 times), a wide ``rho`` lets a
+    tire at its limit pass for a linear one on a grippier road for seconds (cap 0.3: that
+    log's peak friction within 0.1 for 0.42 of its window, 0.72 with white slip noise; 0.15:
+    0.60, its rear tires, at 0.97-0.98 of their limit, ending at 0.35 +- 0.2 where they
+    ended at 0.35 +- 0.06). Measured over 15 CommonRoad runs with the cap at 0.15: the
+    2-sigma band covers the truth for 0.93 of the windows (0.87 with white slip noise),
+    within 0.1 for 0.52 (0.52); the project's own 24 runs unchanged (0.93, 0.98); a
+    correlation time of 1 s measured alike.
+
 Model error and the slip and force noise
     The innovation variance adds the force noise (EKF covariance, passed in), the slip noise
     mapped through the local slope, and a shape error of ``shape_error * mu * min(x, 1)``
@@ -198,9 +224,13 @@ class G(IntEnum):
     PXX = 3  # stiffness covariance
     PXY = 4
     PYY = 5
+    RHO = 6  # the lateral slip's relative error in this bin's fit (the filter's sideslip), -
+    PXR = 7  # its covariance with the stiffnesses
+    PYR = 8
+    PRR = 9
 
 
-N_ROWS = 6
+N_ROWS = 10
 
 
 class PF(IntEnum):
@@ -238,9 +268,11 @@ class PF(IntEnum):
     STIFFNESS_PRIOR_WEIGHT = 29
     TRACK_STD = 30
     TRACK_MIX = 31
+    SLIP_SCALE_TIME = 32
+    SLIP_SCALE_MAX = 33
 
 
-N_PF = 32
+N_PF = 34
 
 
 @dataclass(frozen=True)
@@ -282,6 +314,10 @@ class PeakFrictionTuning:
     # tire may differ), is a prior for this wheel's reported friction (track_std < 0: off)
     track_std: float = 0.05
     track_mix: float = 0.05
+    # s, correlation time of the lateral slip's relative error that the filter's covariance
+    # holds, carried in each bin's fit (0: counted as white slip noise instead)
+    slip_scale_time: float = 3.0
+    slip_scale_max: float = 0.15  # largest one-sigma of that relative error, -
 
     def pack(self) -> np.ndarray:
         p = np.empty(N_PF)
@@ -316,6 +352,10 @@ def reset_peak_friction(state: np.ndarray, p: np.ndarray) -> None:
             state[w, G.PXX, b] = (rel * cx0) ** 2
             state[w, G.PXY, b] = 0.0
             state[w, G.PYY, b] = (rel * cy0) ** 2
+            state[w, G.RHO, b] = 0.0
+            state[w, G.PXR, b] = 0.0
+            state[w, G.PYR, b] = 0.0
+            state[w, G.PRR, b] = 0.0
 
 
 def new_peak_friction_state(p: np.ndarray, n_wheels: int = 4) -> np.ndarray:
@@ -441,6 +481,29 @@ def _diffuse(state: np.ndarray, wheel: int, p: np.ndarray, elapsed: float,
         state[wheel, G.PYY, b] += q
 
 
+# the relative slip error's variance: the slip it is relative to is floored (near zero slip
+# an error is an offset, not a share)
+_SLIP_REL_MIN = 0.01
+
+
+@njit(cache=True, error_model="numpy")
+def _slip_scale_time_update(state: np.ndarray, wheel: int, elapsed: float, corr_time: float,
+                            variance: float) -> None:
+    """Each bin's relative lateral-slip error as a first-order Gauss-Markov process over
+    ``elapsed`` s: it relaxes to zero with ``corr_time`` s, its variance to the stationary
+    ``variance`` (the filter's current relative slip variance); a variance above it is
+    scaled down with its row and column (the bin's covariance stays positive semi-definite)."""
+    a = math.exp(-elapsed / corr_time)
+    for b in range(N_BINS):  # selects, not branches: it vectorises
+        state[wheel, G.RHO, b] *= a
+        prr = a * a * state[wheel, G.PRR, b] + (1.0 - a * a) * variance
+        over = prr > variance
+        f = a * np.sqrt(variance / max(prr, 1e-300)) if over else a
+        state[wheel, G.PXR, b] *= f
+        state[wheel, G.PYR, b] *= f
+        state[wheel, G.PRR, b] = variance if over else prr
+
+
 @njit(cache=True, error_model="numpy")
 def _stiffness_penalty(cx: float, cy: float, p: np.ndarray) -> float:
     """-log prior density of a stiffness pair (up to a constant): independent normals."""
@@ -462,7 +525,7 @@ def _shape_pass(state, wheel, s, mus, load_factor, slip_x, slip_y, scratch):
     for k in range(N_MU):
         b = o + k
         ex = state[wheel, G.CX, b] * slip_x
-        ey = state[wheel, G.CY, b] * slip_y
+        ey = state[wheel, G.CY, b] * slip_y * (1.0 + state[wheel, G.RHO, b])
         e = max(np.sqrt(ex * ex + ey * ey), 1e-9)
         scratch[nb + b] = e
         scratch[2 * nb + b] = e / (mus[k] * load_factor)
@@ -527,6 +590,13 @@ def peak_friction_update(
     var_z = (y * y * normal_force_var + force_bias_var) / (fz * fz)
     vsx = slip_x_var + p[PF.SLIP_X_STD_FLOOR] ** 2
     vsy = slip_y_var + p[PF.SLIP_Y_STD_FLOOR] ** 2
+    t_scale = p[PF.SLIP_SCALE_TIME]
+    if t_scale > 0.0:
+        # the filter's slip variance goes to each bin's relative slip error (docstring)
+        vsy = p[PF.SLIP_Y_STD_FLOOR] ** 2
+        rel_var = min(slip_y_var / max(slip_y * slip_y, _SLIP_REL_MIN ** 2),
+                      p[PF.SLIP_SCALE_MAX] ** 2)
+        _slip_scale_time_update(state, wheel, elapsed, t_scale, rel_var)
     # real tires lose peak friction with load (5-10 % per doubling of the load)
     load_factor = 1.0
     if static_load > 0.0:
@@ -538,7 +608,6 @@ def peak_friction_update(
     c_min = p[PF.C_MIN]
     c_max = p[PF.C_MAX]
     sx2 = slip_x * slip_x
-    sy2 = slip_y * slip_y
     # evidence weight: the errors are correlated in time (the filter's estimates are smooth,
     # the normal-force, slip and shape errors are slow biases), so an update counts as
     # elapsed / tau independent samples, tau the variance-weighted correlation time of its
@@ -562,6 +631,7 @@ def peak_friction_update(
     cy0 = p[PF.CY0]
     csx = p[PF.C_REL_STD] * cx0
     csy = p[PF.C_REL_STD] * cy0
+    rho_max = max(p[PF.SLIP_SCALE_MAX], 1e-9)
     for s in range(N_SHAPES):
         o = s * N_MU
         for k in range(N_MU):
@@ -573,19 +643,29 @@ def peak_friction_update(
             dg = scratch[4 * nb + b]
             cx = state[wheel, G.CX, b]
             cy = state[wheel, G.CY, b]
+            rho = state[wheel, G.RHO, b]
+            sy_r = slip_y * (1.0 + rho)
             ex = cx * slip_x
-            ey = cy * slip_y
+            ey = cy * sy_r
             h = mu * g
             # d h / d c: dh/de = g'(x); de/dcx = cx sx^2 / e
             hx = dg * cx * sx2 / e
-            hy = dg * cy * sy2 / e
-            pxx = state[wheel, G.PXX, b]
-            pxy = state[wheel, G.PXY, b]
-            pyy = state[wheel, G.PYY, b]
-            var_c = hx * hx * pxx + 2.0 * hx * hy * pxy + hy * hy * pyy
+            hy = dg * cy * sy_r * sy_r / e
             # slip noise through this bin's slope dh/ds = g' c^2 s / e (errors in variables)
             dsx = dg * cx * ex / e
             dsy = dg * cy * ey / e
+            hr = dsy * slip_y  # d h / d rho
+            pxx = state[wheel, G.PXX, b]
+            pxy = state[wheel, G.PXY, b]
+            pyy = state[wheel, G.PYY, b]
+            pxr = state[wheel, G.PXR, b]
+            pyr = state[wheel, G.PYR, b]
+            prr = state[wheel, G.PRR, b]
+            # P h' of the bin's (c_x, c_y, rho) filter, and h P h'
+            phx = pxx * hx + pxy * hy + pxr * hr
+            phy = pxy * hx + pyy * hy + pyr * hr
+            phr = pxr * hx + pyr * hy + prr * hr
+            var_c = hx * phx + hy * phy + hr * phr
             var_s = dsx * dsx * vsx + dsy * dsy * vsy
             xm = min(x, 1.0)
             var_m = (shape_err * mu * xm) ** 2
@@ -598,10 +678,12 @@ def peak_friction_update(
             r = min(rr + falloff * mu * ramp, 0.0) if (rr < 0.0 and x > 1.5) else rr
             loglik = -0.5 * weight * r * r / S
             # stiffness update where the stiffness matters (the linear and bend region)
-            kx = (pxx * hx + pxy * hy) / S
-            ky = (pxy * hx + pyy * hy) / S
+            kx = phx / S
+            ky = phy / S
+            kr = phr / S
             cx_new = min(max(cx + kx * rr, c_min), c_max)
             cy_new = min(max(cy + ky * rr, c_min), c_max)
+            rho_new = min(max(rho + kr * rr, -rho_max), rho_max)
             # the prior of the stiffness, charged as the bin's stiffness moves (the
             # innovation likelihood alone, without its normaliser, would let a bin buy any
             # fit with an implausible stiffness)
@@ -614,10 +696,14 @@ def peak_friction_update(
             scratch[b] = loglik - penalty if update else loglik
             state[wheel, G.CX, b] = cx_new if update else cx
             state[wheel, G.CY, b] = cy_new if update else cy
+            state[wheel, G.RHO, b] = rho_new if update else rho
             # P - K S K'
             state[wheel, G.PXX, b] = max(pxx - kx * kx * S, 1e-6) if update else pxx
             state[wheel, G.PXY, b] = pxy - kx * ky * S if update else pxy
             state[wheel, G.PYY, b] = max(pyy - ky * ky * S, 1e-6) if update else pyy
+            state[wheel, G.PXR, b] = pxr - kx * kr * S if update else pxr
+            state[wheel, G.PYR, b] = pyr - ky * kr * S if update else pyr
+            state[wheel, G.PRR, b] = max(prr - kr * kr * S, 0.0) if update else prr
     # Bayes: weight times likelihood (shifted by its largest log value), normalised
     mx = -1e300
     for b in range(N_BINS):
