@@ -78,8 +78,8 @@ The filter's slip error
     CommonRoad ramp steers' build-up: 0.8-0.9 times, its limit 2 times), a wide ``rho`` lets a
     tire at its limit pass for a linear one on a grippier road for seconds (cap 0.3: that
     log's peak friction within 0.1 for 0.42 of its window, 0.72 with white slip noise; 0.15:
-    0.60, its rear tires, at 0.97-0.98 of their limit, ending at 0.35 with a 2-sigma of
-    0.19-0.20 where it was 0.11-0.12). Measured over 15 CommonRoad runs with the cap at 0.15: the
+    0.61, its rear tires, at 0.97-0.98 of their limit, ending at 0.35 with a 2-sigma of
+    0.18-0.19 where it was 0.11-0.12). Measured over 15 CommonRoad runs with the cap at 0.15: the
     2-sigma band covers the truth for 0.93 of the windows (0.87 with white slip noise),
     within 0.1 for 0.52 (0.52); the project's own 24 runs unchanged (0.93, 0.98); a
     correlation time of 1 s measured alike.
@@ -653,8 +653,8 @@ def peak_friction_update(
             hy = dg * cy * sy_r * sy_r / e
             # slip noise through this bin's slope dh/ds = g' c^2 s / e (errors in variables)
             dsx = dg * cx * ex / e
-            dsy = dg * cy * ey / e
-            hr = dsy * slip_y  # d h / d rho
+            dsy = dg * cy * (1.0 + rho) * ey / e
+            hr = dg * cy * ey * slip_y / e  # d h / d rho
             pxx = state[wheel, G.PXX, b]
             pxy = state[wheel, G.PXY, b]
             pyy = state[wheel, G.PYY, b]
