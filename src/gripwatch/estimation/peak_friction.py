@@ -81,8 +81,9 @@ The filter's slip error
     0.61, its rear tires, at 0.97-0.98 of their limit, ending at 0.35 with a 2-sigma of
     0.18-0.19 where it was 0.11-0.12). Measured over 15 CommonRoad runs with the cap at 0.15: the
     2-sigma band covers the truth for 0.93 of the windows (0.87 with white slip noise),
-    within 0.1 for 0.52 (0.52); the project's own 24 runs unchanged (0.93, 0.98); a
-    correlation time of 1 s measured alike.
+    within 0.1 for 0.52 (0.52); on noise seeds 2 and 3 of the same maneuvers, not used to
+    choose the cap, 0.92 (0.84) and 0.51 (0.50); the project's own 24 runs unchanged (0.93,
+    0.98); a correlation time of 1 s measured alike.
 
 Model error and the slip and force noise
     The innovation variance adds the force noise (EKF covariance, passed in), the slip noise
