@@ -179,23 +179,27 @@ def test_the_filter_learns_the_foreign_tires_cornering_stiffness(lane_change):
 def test_the_sideslip_s_slow_error_keeps_the_ramp_steer_s_peak_friction_honest():
     """In a quasi-static ramp steer the filter's sideslip is too large while the tires are
     linear (its accelerometer bias and cornering stiffness trade against each other until
-    the turn settles) and right at the limit, by as much as its own variance says. Counted
-    as white slip noise that error made a curve that bends too little, and the peak
-    friction read 1.14-1.16 +- 0.05-0.07 on this mu 1.0 road, its 2-sigma band covering
-    the truth 0.65 of the time; carried as each fit's slow relative slip error
-    (``slip_scale_time``) the band covers it (measured 1.00, within 0.1 for 0.56)."""
+    the turn settles), by as much as its own variance says, and correct at the limit.
+    Counted as white slip noise that error made a curve that bends too little, and the
+    peak friction read 1.14-1.16 (one sigma 0.05-0.07) on this mu 1.0 road, its 2-sigma
+    band covering the truth 0.65 of the time and within 0.1 of it 0.15; carried as each
+    fit's slow relative slip error (``slip_scale_time``) the band covers it (measured 1.00)
+    and the estimate is within 0.1 for 0.56: broader where it was wrong, not broad."""
     from gripwatch.estimation.estimator import EstimatorTuning
     from gripwatch.estimation.peak_friction import PeakFrictionTuning
 
     vehicle = _reference_vehicle()
     log = im.simulate_log(im.maneuvers(1.0)["ramp-steer"], 1.0, seed=3)
 
-    def coverage(tuning):
+    def scores(tuning):
         est = estimate(log, vehicle, tuning=tuning).frame
         peak = estimation_metrics(log, est, vehicle)["peak_mu"]
         assert all(peak[w]["window_s"] > 5.0 for w in WHEEL_NAMES)
-        return np.mean([peak[w]["coverage_2sigma"] for w in WHEEL_NAMES])
+        return (np.mean([peak[w]["coverage_2sigma"] for w in WHEEL_NAMES]),
+                np.mean([peak[w]["time_in_band"] for w in WHEEL_NAMES]))
 
     white = EstimatorTuning(peak=PeakFrictionTuning(slip_scale_time=0.0))
-    assert coverage(EstimatorTuning()) >= 0.9
-    assert coverage(white) < 0.8
+    cover, in_band = scores(EstimatorTuning())
+    cover_white, in_band_white = scores(white)
+    assert cover >= 0.9 and in_band >= 0.45
+    assert cover_white < 0.8 and in_band_white < 0.3

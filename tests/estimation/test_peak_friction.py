@@ -126,25 +126,55 @@ def test_a_certain_slip_leaves_the_relative_slip_error_out(rng):
 
 
 def test_the_relative_slip_error_stays_bounded_and_each_fit_consistent(rng):
-    """Fed slips that the filter holds uncertain by 20 %, each bin's (c_x, c_y, rho)
-    covariance stays positive semi-definite, rho within its bound, its variance within the
-    filter's, and the tire's friction is still found once it saturates."""
+    """Fed combined slips that the filter holds uncertain by 20 %, each bin's
+    (c_x, c_y, rho) covariance stays positive semi-definite, with rho coupled to both
+    stiffnesses, rho within its bound and its variance within the filter's (capped); the
+    tire's friction is still found once it saturates."""
     w = Wheel()
+    cap = pf.PeakFrictionTuning().slip_scale_max
     for s in np.linspace(0.0, 4.0 * 0.6 / 20.0, 250):
-        w.feed(tire(0.6, s) + rng.normal(0, 0.01), 0.0, s, slip_var=(0.2 * s) ** 2)
+        w.feed(tire(0.6, np.hypot(s, 0.3 * s)) + rng.normal(0, 0.01), 0.3 * s, s,
+               slip_var=(0.2 * s) ** 2)
     st = w.state[0]
     G = pf.G
     cov = np.array([[st[G.PXX], st[G.PXY], st[G.PXR]],
                     [st[G.PXY], st[G.PYY], st[G.PYR]],
                     [st[G.PXR], st[G.PYR], st[G.PRR]]]).transpose(2, 0, 1)
     scale = np.sqrt(np.einsum("bii->bi", cov))
-    corr = cov / (scale[:, :, None] * scale[:, None, :] + 1e-300)
+    corr = cov / (scale[:, :, None] * scale[:, None, :])
     assert np.linalg.eigvalsh(corr).min() > -1e-9
-    bound = min(0.2, pf.PeakFrictionTuning().slip_scale_max)
-    assert np.abs(st[G.RHO]).max() <= bound
-    assert st[G.PRR].max() <= bound**2 * (1 + 1e-9)
+    assert np.abs(corr[:, 0, 2]).max() > 0.05 and np.abs(corr[:, 1, 2]).max() > 0.05
+    assert np.abs(st[G.RHO]).max() <= cap
+    assert st[G.PRR].max() <= min(0.2, cap) ** 2 * (1 + 1e-9)
     mean, sd = w.moments()
     assert abs(mean - 0.6) < 0.1 and abs(mean - 0.6) < 2 * sd
+
+
+def test_the_relative_slip_error_steps_in_time_also_where_the_update_is_gated(rng):
+    """rho is a Gauss-Markov process: over a call the gates skip (no load) its mean decays
+    with the correlation time; where the filter's slip variance drops below the bin's, the
+    variance is scaled down to it with the mean (the mean stays as many sigmas out)."""
+    tuning = pf.PeakFrictionTuning()
+    w = Wheel(tuning)
+    for s in np.linspace(0.0, 0.03, 100):
+        w.feed(tire(0.8, s) + rng.normal(0, 0.01), 0.0, s, slip_var=(0.3 * s) ** 2)
+    G = pf.G
+    rho0 = w.state[0, G.RHO].copy()
+    assert np.abs(rho0).max() > 1e-3  # the fits moved rho
+    a = np.exp(-1.0 / tuning.slip_scale_time)
+    # 1 s with no load on the wheel (gated), the filter's relative slip variance as large
+    w.feed(0.0, 0.0, 0.03, fz=0.0, dt=1.0, slip_var=(0.3 * 0.03) ** 2)
+    np.testing.assert_allclose(w.state[0, G.RHO], a * rho0, rtol=1e-12, atol=1e-15)
+    # the filter now sure of the slip to 1 %: the Gauss-Markov step's variance is scaled
+    # down to it, and the mean with it
+    rho1 = w.state[0, G.RHO].copy()
+    p1 = w.state[0, G.PRR].copy()
+    v = 0.01**2
+    w.feed(0.0, 0.0, 0.03, fz=0.0, dt=1.0, slip_var=v * 0.03**2)
+    stepped = a * a * p1 + (1 - a * a) * v
+    np.testing.assert_allclose(w.state[0, G.PRR], v, rtol=1e-12)
+    np.testing.assert_allclose(w.state[0, G.RHO], a * rho1 * np.sqrt(v / stepped), rtol=1e-9,
+                               atol=1e-15)
 
 
 def test_friction_in_use_above_the_estimate_lifts_it_at_once(rng):

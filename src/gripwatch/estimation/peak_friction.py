@@ -9,14 +9,14 @@ slips and normal forces.
 Measurement model (per wheel, normalised by the normal force)::
 
     y = |F| / Fz                                   resultant force per unit load
-    e = |(c_x s_x, c_y s_y)|                       stiffness-weighted theoretical slip
+    e = |(c_x s_x, c_y s_y (1 + rho))|             stiffness-weighted theoretical slip
     x = e / mu                                     slip relative to the sliding limit
     y = mu * g(x)
 
 with the theoretical slips ``s_x = kappa / (1 + kappa)``, ``s_y = tan(alpha) / (1 + kappa)``
 (the theoretical slip of Pacejka 2012, ch. 3), ``c_x, c_y`` the slip stiffnesses per unit
-load (1/-),
-and ``g`` a normalised saturation shape. The shape of the road's tire is unknown, so
+load (1/-), ``rho`` the relative error of the lateral slip (below, "The filter's slip
+error"), and ``g`` a normalised saturation shape. The shape of the road's tire is unknown, so
 several are carried as hypotheses (rows of :data:`SHAPES`; the posterior weighs them per
 wheel):
 
@@ -50,12 +50,12 @@ Why a grid posterior (and not an EKF/RLS on mu)
 
 Stiffness
     The stiffnesses ``c_x, c_y`` are unknown too, and their error trades against mu in the
-    bend of the curve. Each (mu, shape) bin carries its own two-state Kalman filter on
-    ``(c_x, c_y)`` (a Rao-Blackwellised grid): the stiffness that bin would need is learned
-    from the linear part of the curve (gentle driving); the bin's weight is the innovation
-    likelihood (which includes the stiffness uncertainty) times the prior density of the
-    stiffness it has moved to (``stiffness_prior_weight``), so that no bin fits the data
-    with an implausible stiffness for free. Where the tire slides (``x`` large) the
+    bend of the curve. Each (mu, shape) bin carries its own Kalman filter on ``(c_x, c_y)``
+    and the slip error ``rho`` (a Rao-Blackwellised grid): the stiffness that bin would need
+    is learned from the linear part of the curve (gentle driving); the bin's weight is the
+    innovation likelihood (which includes the stiffness uncertainty) times the prior density
+    of the stiffness it has moved to (``stiffness_prior_weight``), so that no bin fits the
+    data with an implausible stiffness for free. Where the tire slides (``x`` large) the
     stiffness gets no update, as there it has no effect.
 
 The filter's slip error
@@ -64,26 +64,30 @@ The filter's slip error
     stiffness trade against each other until the turn settles, so the slips of a whole
     build-up are too large (or too small) by one share, as large as the filter's own
     variance says. Counted as white slip noise this error averages away: on the CommonRoad
-    car's ramp steers the slips were too large by a third while the tires were linear and
-    right at the limit, a curve that bends too little, and mu read 1.1-1.16 +- 0.05-0.07 on
-    roads of 0.8 and 1.0. So each bin's filter carries a third state beside its stiffnesses,
-    the relative slip error ``rho`` (``s_y (1 + rho)`` enters the shape): a Gauss-Markov
-    process of correlation time ``slip_scale_time``, relaxing to the filter's current
-    relative slip variance ``var(s_y) / s_y^2`` (the slip floored at 0.01, where an error is
-    an offset rather than a share) capped at ``slip_scale_max^2``; the filter's slip
-    variance then leaves the white slip noise. No prior penalty is charged on ``rho``: its
-    variance bounds it to what the filter admits, and a penalty favoured the bins that
-    ignore the filter's error. The cap trades honesty for speed: where the filter's sideslip
-    sigma overstates its error (the reference ramp steer at its limit: 2-3 times; the
-    CommonRoad ramp steers' build-up: 0.8-0.9 times, its limit 2 times), a wide ``rho`` lets a
-    tire at its limit pass for a linear one on a grippier road for seconds (cap 0.3: that
-    log's peak friction within 0.1 for 0.42 of its window, 0.72 with white slip noise; 0.15:
-    0.61, its rear tires, at 0.97-0.98 of their limit, ending at 0.35 with a 2-sigma of
-    0.18-0.19 where it was 0.11-0.12). Measured over 15 CommonRoad runs with the cap at 0.15: the
-    2-sigma band covers the truth for 0.93 of the windows (0.87 with white slip noise),
-    within 0.1 for 0.52 (0.52); on noise seeds 2 and 3 of the same maneuvers, not used to
-    choose the cap, 0.92 (0.84) and 0.51 (0.50); the project's own 24 runs unchanged (0.93,
-    0.98); a correlation time of 1 s measured alike.
+    car's ramp steers the slips were too large by a third while the tires were linear, and
+    correct at the limit: a curve that bends too little, and mu read 1.1-1.16 (one sigma
+    0.05-0.07) on roads of 0.8 and 1.0. So each bin's filter carries a third state beside
+    its stiffnesses, the relative slip error ``rho`` (``s_y (1 + rho)`` enters the shape): a
+    Gauss-Markov process of correlation time ``slip_scale_time``, relaxing to the filter's
+    current relative slip variance ``var(s_y) / s_y^2`` (the slip floored at 0.01, where an
+    error is an offset rather than a share) capped at ``slip_scale_max^2``, and its mean
+    held within +-``slip_scale_max`` (the largest share admitted; a bound, like the
+    stiffnesses'); the filter's lateral slip variance then leaves the white slip noise. The
+    time step is taken on every call, also where the gates below skip the update, and the
+    variance starts at the cap (the first step brings it down to the filter's). No prior
+    penalty is charged on ``rho``: its variance bounds it to what the filter admits, and a
+    penalty favoured the bins that ignore the filter's error. The cap trades honesty for
+    speed: where the filter's sideslip sigma overstates its error (the reference ramp steer
+    at its limit: 2-3 times its RMS error; the CommonRoad ramp steers at theirs: 2 times,
+    though 0.8-0.9 times through the build-up), a wide ``rho`` lets a tire at its limit pass
+    for a linear one on a grippier road for seconds (cap 0.3: that log's peak friction
+    within 0.1 for 0.42 of its window, 0.72 with white slip noise; 0.15: 0.61, its rear
+    tires, at 0.97-0.98 of their limit, ending at 0.35 with a 2-sigma of 0.18-0.19 where it
+    was 0.11-0.12). Measured over 15 CommonRoad runs with the cap at 0.15: the 2-sigma band
+    covers the truth for 0.93 of the windows (0.87 with white slip noise), within 0.1 for
+    0.52 (0.52); on noise seeds 2 and 3 of the same maneuvers, not used to choose the cap,
+    0.92 (0.84) and 0.51 (0.50); the project's own 24 runs unchanged (0.93, 0.98); a
+    correlation time of 1 s measured alike.
 
 Model error and the slip and force noise
     The innovation variance adds the force noise (EKF covariance, passed in), the slip noise
@@ -304,7 +308,7 @@ class PeakFrictionTuning:
     y_std_floor: float = 0.01  # floor of the normalised force noise
     corr_time: float = 0.1  # s, correlation time of the force noise (filtered estimates)
     load_corr_time: float = 0.3  # s, of the normal-force error (transfer model: a bias)
-    slip_corr_time: float = 0.1  # s, of the slip error (sideslip, radius)
+    slip_corr_time: float = 0.1  # s, of the slip error not in rho (longitudinal, floors)
     shape_corr_time: float = 0.1  # s, of the tire-shape model error
     report_median: bool = True  # report the posterior median (else the mean)
     std_floor: float = 0.04  # added in quadrature to the reported sigma (shape model limit)
@@ -356,7 +360,8 @@ def reset_peak_friction(state: np.ndarray, p: np.ndarray) -> None:
             state[w, G.RHO, b] = 0.0
             state[w, G.PXR, b] = 0.0
             state[w, G.PYR, b] = 0.0
-            state[w, G.PRR, b] = 0.0
+            # at the largest: the first update scales it down to the filter's
+            state[w, G.PRR, b] = p[PF.SLIP_SCALE_MAX] ** 2 if p[PF.SLIP_SCALE_TIME] > 0 else 0.0
 
 
 def new_peak_friction_state(p: np.ndarray, n_wheels: int = 4) -> np.ndarray:
@@ -493,13 +498,15 @@ def _slip_scale_time_update(state: np.ndarray, wheel: int, elapsed: float, corr_
     """Each bin's relative lateral-slip error as a first-order Gauss-Markov process over
     ``elapsed`` s: it relaxes to zero with ``corr_time`` s, its variance to the stationary
     ``variance`` (the filter's current relative slip variance); a variance above it is
-    scaled down with its row and column (the bin's covariance stays positive semi-definite)."""
+    scaled down with its row and column and the mean with it (a change of the variable's
+    scale: the bin's covariance stays positive semi-definite and the mean as many sigmas
+    from zero)."""
     a = math.exp(-elapsed / corr_time)
     for b in range(N_BINS):  # selects, not branches: it vectorises
-        state[wheel, G.RHO, b] *= a
         prr = a * a * state[wheel, G.PRR, b] + (1.0 - a * a) * variance
         over = prr > variance
         f = a * np.sqrt(variance / max(prr, 1e-300)) if over else a
+        state[wheel, G.RHO, b] *= f
         state[wheel, G.PXR, b] *= f
         state[wheel, G.PYR, b] *= f
         state[wheel, G.PRR, b] = variance if over else prr
@@ -576,6 +583,13 @@ def peak_friction_update(
     correlation time. The caller applies the speed and period gates.
     """
     _diffuse(state, wheel, p, elapsed, scratch)
+    t_scale = p[PF.SLIP_SCALE_TIME]
+    if t_scale > 0.0:
+        # each bin's relative slip error takes the filter's slip variance (docstring); its
+        # time step is taken before the gates below, which skip an update but not the time
+        rel_var = min(slip_y_var / max(slip_y * slip_y, _SLIP_REL_MIN ** 2),
+                      p[PF.SLIP_SCALE_MAX] ** 2)
+        _slip_scale_time_update(state, wheel, elapsed, t_scale, rel_var)
     fz = normal_force
     if fz < p[PF.MIN_LOAD]:
         return False
@@ -591,13 +605,8 @@ def peak_friction_update(
     var_z = (y * y * normal_force_var + force_bias_var) / (fz * fz)
     vsx = slip_x_var + p[PF.SLIP_X_STD_FLOOR] ** 2
     vsy = slip_y_var + p[PF.SLIP_Y_STD_FLOOR] ** 2
-    t_scale = p[PF.SLIP_SCALE_TIME]
     if t_scale > 0.0:
-        # the filter's slip variance goes to each bin's relative slip error (docstring)
-        vsy = p[PF.SLIP_Y_STD_FLOOR] ** 2
-        rel_var = min(slip_y_var / max(slip_y * slip_y, _SLIP_REL_MIN ** 2),
-                      p[PF.SLIP_SCALE_MAX] ** 2)
-        _slip_scale_time_update(state, wheel, elapsed, t_scale, rel_var)
+        vsy = p[PF.SLIP_Y_STD_FLOOR] ** 2  # the filter's part is in each bin's rho
     # real tires lose peak friction with load (5-10 % per doubling of the load)
     load_factor = 1.0
     if static_load > 0.0:
@@ -632,7 +641,7 @@ def peak_friction_update(
     cy0 = p[PF.CY0]
     csx = p[PF.C_REL_STD] * cx0
     csy = p[PF.C_REL_STD] * cy0
-    rho_max = max(p[PF.SLIP_SCALE_MAX], 1e-9)
+    rho_max = p[PF.SLIP_SCALE_MAX]  # the largest error admitted bounds the mean too
     for s in range(N_SHAPES):
         o = s * N_MU
         for k in range(N_MU):
