@@ -290,6 +290,29 @@ def test_a_wheel_that_lifts_and_spins_does_not_teach_the_rolling_radius():
     assert abs(offset) < 0.01
 
 
+def test_a_lifted_wheel_carries_no_load_and_the_ltr_stays_within_one():
+    """J-turn on mu 1.0: the inner rear wheel lifts. Past lift-off the linear load transfer
+    would make its normal force pull (down to -700 N) and the LTR pass 1; the estimate log
+    holds the wheel at zero load, as the ground does."""
+    import warnings
+
+    from gripwatch.simulation import perturbed_vehicle, simulate
+
+    nominal = load_vehicle()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = simulate("j-turn", mu=1.0, vehicle=perturbed_vehicle(nominal), seed=1)
+    assert (log["true_fz_rl"].to_numpy() <= 0).any()  # the premise: a wheel lifts
+    est = estimate(log, nominal).frame
+    fz = est[[f"fz_{w}" for w in ("fl", "fr", "rl", "rr")]].to_numpy()
+    assert fz.min() == 0.0  # reached, not passed
+    assert np.abs(est["ltr"].to_numpy()).max() <= 1.0
+    # the other three keep the linear model's loads: the total exceeds the weight by what
+    # the lifted wheel would have pulled (a few per cent), never falls short of it
+    total = fz.sum(axis=1) / fz[0].sum()
+    assert total.min() > 1.0 - 1e-9 and total.max() < 1.06
+
+
 def test_reference_ramp_steer_ends_with_every_wheel_s_peak_friction_within_0_1():
     """Issue 3: on the independent model's mu 0.3 ramp steer (a car the estimator was not
     built around, its own vehicle file) the peak friction at the end is within 0.1 of the

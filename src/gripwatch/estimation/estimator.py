@@ -50,6 +50,11 @@ Departures from the paper:
   the static loads scale with the mass (the extra load at the CG). Its sigma includes the
   logged torques' scale error (``torque_rel_std``) and enters each ``fz_XX_std``. With
   ``"filter"`` the learnt drag and road force (a grade) replace the filter's generic drag;
+- a normal force is never below zero: past lift-off the linear load transfer would make it
+  pull (and the LTR pass +-1); the ``fz_XX`` columns and the LTR take it as 0, its one-sigma
+  stays the linear model's, and the other wheels keep their linear loads (their sum then
+  exceeds the weight by what the lifted wheel would have pulled: 3.6 % at most in a mu 1.0
+  J-turn);
 - the friction in use divides by ``max(Fz, fz_floor Fz0)`` (ill-conditioned near lift-off);
   the utilization ``mu_used / mu`` takes mu at least 0.05 and is never NaN;
 - the front/rear load transfer follows the body's pitch mode driven by the filter's forces
@@ -175,7 +180,7 @@ class EstimatorTuning:
             peak-friction update counts it with the normal force's correlation time.
         fz_floor: the friction in use |F| / Fz takes Fz at least this share of the static
             load (near lift-off the ratio is ill-conditioned; the ``fz_XX`` columns are not
-            floored, so a lift-off still shows there and in the LTR).
+            floored, so a lift-off still shows there and in the LTR, as a load of 0).
     """
 
     filter: ekf.FilterTuning = field(default_factory=ekf.FilterTuning)
@@ -437,6 +442,11 @@ def run_kernel(
             nf.normal_forces(x, steer, p_loads, fz, fz_jac)
         nf.normal_force_std(x, cov, p_loads, fz, fz_jac, jac_cols, cfg[C_TRANSFER_STD],
                             cfg[C_STATIC_STD], fz_std)
+        # a normal force never pulls: past lift-off the linear load transfer would go below
+        # zero (and the LTR past +-1), the ground holds the wheel at zero
+        for i in range(4):
+            if fz[i] < 0.0:
+                fz[i] = 0.0
         ltr, ltr_std = nf.load_transfer_ratio(fz, cov, fz_jac, jac_cols, ltr_grad)
         lam = math.exp(-dt / cfg[C_RLS_TAU]) if dt > 0.0 else 1.0
         # each wheel's theoretical slips first: the lateral split below uses them
