@@ -69,6 +69,16 @@ def test_report_is_one_self_contained_html_file(run):
     text = html.read_text()
     assert "<img" in text or "<svg" in text
     assert not re.search(r"""(src|href)=["']https?://""", text)
+    # the events file holds the spec's six fields; the report still tells the events that
+    # reached the limit from the warnings, as the detector did
+    from gripwatch.detection import detect
+
+    found = detect(pd.read_parquet(est))
+    n_limit = sum(e.severity == "limit" for e in found)
+    assert n_limit >= 1
+    detected = text.split("<h2>Events</h2>")[1].split("<h3>")[0]
+    assert detected.count('<tr class="limit">') == n_limit
+    assert detected.count('<tr class="warning">') == len(found) - n_limit
 
 
 def test_a_bad_log_is_refused_naming_column_and_row(tmp_path, capsys):

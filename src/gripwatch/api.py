@@ -202,7 +202,7 @@ def detect_file(estimate_path: str | Path, out: str | Path, thresholds=None, veh
 def report_files(log_path: str | Path, estimate_path: str | Path, out: str | Path,
                  events: str | Path | None = None, vehicle=None) -> Path:
     """``gripwatch report``: one self-contained HTML file from a log and its estimate."""
-    from gripwatch.detection.detector import Event, true_events
+    from gripwatch.detection.detector import event_from_record, true_events
     from gripwatch.detection.margins import static_wheel_loads
     from gripwatch.io import read_events, read_log, read_table
     from gripwatch.report.html import write_report
@@ -210,9 +210,7 @@ def report_files(log_path: str | Path, estimate_path: str | Path, out: str | Pat
     car = _vehicle(vehicle)
     log = read_log(log_path)
     est = read_table(estimate_path)
-    found = [Event(**{k: e[k] for k in ("t_start", "t_end", "kind", "wheel", "peak",
-                                        "message")} | {"wheel": e["wheel"] or ""})
-             for e in read_events(events)] if events else []
+    found = [event_from_record(e) for e in read_events(events)] if events else []
     metrics = None
     truth = None
     if log.has_truth:

@@ -95,6 +95,13 @@ def test_wheel_lift_and_rollover(estimate_factory):
     assert roll[0].peak == pytest.approx(0.5)  # 2 x 4000 N of 16000 N: LTR = 0.5
     # |LTR| never reaches 0.8: the warning comes from the predicted LTR (rate 1 /s x 0.5 s)
     assert roll[0].severity == "warning"
+    # the load went right (LTR > 0): the left wheels unload, and the message says so
+    assert roll[0].side == "left" and "(left wheels unloading)" in roll[0].message
+    mirrored = fz[:, [1, 0, 3, 2]]
+    roll_m = [e for e in D.detect(estimate_factory(t, fz=mirrored),
+                                  SPEC.replace(rollover={"lookahead": 0.5}))
+              if e.kind == "rollover_risk"]
+    assert len(roll_m) == 1 and roll_m[0].side == "right"
 
 
 def test_predicted_ltr_warns_before_the_level(estimate_factory):
@@ -217,6 +224,21 @@ def test_score_events_counts_and_lead_time():
     json.dumps(s)  # JSON-ready
 
 
+def test_a_rollover_warning_for_the_other_side_is_a_false_alarm():
+    def roll(t0, t1, side):
+        return D.Event(t0, t1, "rollover_risk", "", 0.9, "", "warning", None, side)
+
+    true = [roll(4.9, 5.9, "left")]
+    s = D.score_events([roll(4.7, 5.8, "left"), roll(6.1, 6.4, "right")], true)
+    ro = s["by_kind"]["rollover_risk"]
+    assert (ro["detected"], ro["false_alarms"]) == (1, 1)
+    wrong = D.score_events([roll(4.7, 5.8, "right")], true)["by_kind"]["rollover_risk"]
+    assert (wrong["missed"], wrong["false_alarms"]) == (1, 1)
+    # an event that names no side (another tool's) matches either
+    unknown = D.score_events([roll(4.7, 5.8, "")], true)["by_kind"]["rollover_risk"]
+    assert (unknown["detected"], unknown["false_alarms"]) == (1, 0)
+
+
 def test_true_events_on_reference_log(ramp_steer_log):
     ev = D.true_events(ramp_steer_log)
     fr = [e for e in ev if e.kind == "friction_limit"]
@@ -243,6 +265,38 @@ def test_save_events_round_trip(tmp_path, estimate_factory):
         assert back[0]["message"] == events[0].message
     frame = D.events_frame(events)
     assert list(frame.columns[:6]) == ["t_start", "t_end", "kind", "wheel", "peak", "message"]
+
+
+def test_severity_and_limit_time_survive_the_event_log(tmp_path, estimate_factory):
+    """The log holds the spec's six fields; the report rebuilds severity and t_limit."""
+    t = np.arange(0.0, 4.0, DT)
+    n = t.size
+    u = np.full(n, 0.3)
+    u[20:60] = 0.97  # front-left past the limit
+    u[300:340] = 0.85  # a warning only
+    fz = np.full((n, 4), 4000.0)
+    shift = np.clip((t - 1.0) * 8000.0, 0.0, 4000.0) * (t < 2.0)
+    fz[:, 0] -= shift
+    fz[:, 1] += shift
+    events = D.detect(estimate_factory(t, utilization=_fl_only(u), fz=fz),
+                      SPEC.replace(rollover={"lookahead": 0.5}))
+    kinds = {(e.kind, e.severity) for e in events}
+    assert {("friction_limit", "limit"), ("friction_limit", "warning"),
+            ("wheel_lift", "limit"), ("rollover_risk", "warning")} <= kinds
+    for name in ("ev.jsonl", "ev.csv"):
+        D.save_events(events, tmp_path / name)
+        back = [D.event_from_record(r) for r in read_events(tmp_path / name)]
+        assert [(e.kind, e.wheel, e.severity, e.side) for e in back] == \
+            [(e.kind, e.wheel, e.severity, e.side) for e in events]
+        for b, e in zip(back, events, strict=True):
+            if e.t_limit is None:
+                assert b.t_limit is None
+            else:
+                assert b.t_limit == pytest.approx(e.t_limit, abs=0.005)  # 2 decimals
+    # another tool's message: severity unknown, not a guess
+    other = D.event_from_record({"t_start": 1.0, "t_end": 2.0, "kind": "friction_limit",
+                                 "wheel": "fl", "peak": 0.99, "message": "slip!"})
+    assert other.severity == "" and other.t_limit is None
 
 
 def test_truth_has_no_look_ahead(estimate_factory):

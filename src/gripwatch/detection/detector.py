@@ -23,6 +23,7 @@ carried), so they give the same events; a test checks it.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 
@@ -54,7 +55,8 @@ class Event:
     utilization (friction_limit), the lowest normal-force ratio Fz / reference
     (wheel_lift), the highest |LTR| (rollover_risk), the lowest peak-friction estimate
     (low_friction). ``severity`` is 'limit' if the limit level was crossed, else 'warning';
-    ``t_limit`` [s] when it was first crossed (None if never).
+    ``t_limit`` [s] when it was first crossed (None if never). ``side``, for rollover_risk
+    only: the side whose wheels unload, ``"left"`` (LTR > 0 at the peak) or ``"right"``.
     """
 
     t_start: float
@@ -65,6 +67,7 @@ class Event:
     message: str
     severity: str = "warning"
     t_limit: float | None = None
+    side: str = ""
 
     @property
     def duration(self) -> float:
@@ -72,8 +75,41 @@ class Event:
         return self.t_end - self.t_start
 
     def to_record(self) -> dict:
-        """A JSON-ready dict in the spec's field order, then severity and t_limit."""
+        """A JSON-ready dict in the spec's field order, then severity, t_limit and side."""
         return asdict(self)
+
+
+# the limit clause that :func:`_message` appends to a friction or rollover message
+_LIMIT_CLAUSE = re.compile(r", (?:at the limit|\|LTR\| past \S+) from (-?\d+(?:\.\d+)?) s$")
+# how :func:`_message` starts these two kinds' messages
+_OWN_MESSAGE = {"friction_limit": " tire used up to ", "rollover_risk": "rollover risk "}
+_SIDE_CLAUSE = re.compile(r"^rollover risk \((left|right) wheels unloading\)")
+
+
+def event_from_record(record: Mapping) -> Event:
+    """An :class:`Event` from an event-log record (:func:`gripwatch.io.read_events`).
+
+    The log holds the spec's six fields; severity and ``t_limit`` are recovered where they
+    can be. A wheel lift or a low friction is at its limit from its start (the detector's
+    limit level is its enter level). A friction or rollover event written by this detector
+    says in its message when it crossed the limit (``..., at the limit from 1.15 s``); its
+    message without that clause means a warning only; a rollover message names the side
+    that unloads. Any other message (another tool's): severity and side ``""``, unknown.
+    """
+    kind = str(record["kind"])
+    t_start = float(record["t_start"])
+    message = str(record.get("message") or "")
+    severity, t_limit = "", None
+    if kind in ("wheel_lift", "low_friction"):
+        severity, t_limit = "limit", t_start
+    elif kind in _OWN_MESSAGE and _OWN_MESSAGE[kind] in message:
+        found = _LIMIT_CLAUSE.search(message)
+        severity = "limit" if found else "warning"
+        t_limit = float(found.group(1)) if found else None
+    side = _SIDE_CLAUSE.match(message) if kind == "rollover_risk" else None
+    return Event(t_start, float(record["t_end"]), kind, record.get("wheel") or "",
+                 float(record["peak"]), message, severity, t_limit,
+                 side.group(1) if side else "")
 
 
 def _sort_key(e: Event) -> tuple:
@@ -82,21 +118,21 @@ def _sort_key(e: Event) -> tuple:
 
 # --- the hysteresis kernel -------------------------------------------------------------------
 
-# state: [active, t_start, t_limit, peak, t_last, clear_since]
-_STATE_SIZE = 6
+# state: [active, t_start, t_limit, peak, t_last, clear_since, aux at the peak]
+_STATE_SIZE = 7
 
 
 @njit(cache=True)
-def _scan(t, enter, clear, limit, value, peak_is_max, hold, state):  # pragma: no cover
+def _scan(t, enter, clear, limit, value, aux, peak_is_max, hold, state):  # pragma: no cover
     """Run the episode state machine over samples; ``state`` is updated in place.
 
     An open episode ends once its clear condition (clear margin > 0, or NaN) has held for
     ``hold`` seconds without a break; its ``t_end`` is when that condition began. With
-    ``hold = 0`` it ends at the first clear sample. Returns an (m, 4) array of closed
-    episodes: t_start, t_end, t_limit, peak.
+    ``hold = 0`` it ends at the first clear sample. Returns an (m, 5) array of closed
+    episodes: t_start, t_end, t_limit, peak, and ``aux`` at the peak's sample.
     """
     n = t.shape[0]
-    out = np.empty((n, 4))
+    out = np.empty((n, 5))
     m = 0
     for k in range(n):
         if state[0] == 0.0:
@@ -105,6 +141,7 @@ def _scan(t, enter, clear, limit, value, peak_is_max, hold, state):  # pragma: n
                 state[1] = t[k]
                 state[2] = t[k] if limit[k] <= 0.0 else np.nan
                 state[3] = value[k]
+                state[6] = aux[k]
                 state[4] = t[k]
                 state[5] = np.nan
             continue
@@ -116,6 +153,7 @@ def _scan(t, enter, clear, limit, value, peak_is_max, hold, state):  # pragma: n
                 out[m, 1] = state[5]
                 out[m, 2] = state[2]
                 out[m, 3] = state[3]
+                out[m, 4] = state[6]
                 m += 1
                 state[0] = 0.0
                 # this sample cannot start the next episode: past the clear level it is
@@ -129,6 +167,7 @@ def _scan(t, enter, clear, limit, value, peak_is_max, hold, state):  # pragma: n
             if np.isnan(state[3]) or (peak_is_max and v > state[3]) or (
                     not peak_is_max and v < state[3]):
                 state[3] = v
+                state[6] = aux[k]
         state[4] = t[k]
     return out[:m]
 
@@ -145,6 +184,7 @@ class _Channel:
     clear: np.ndarray
     limit: np.ndarray
     value: np.ndarray
+    aux: np.ndarray  # kept at the peak: the signed LTR for rollover_risk
     peak_is_max: bool
     min_duration: float
     hold: float
@@ -156,27 +196,29 @@ def _channels(m: Margins, th: Thresholds) -> list[_Channel]:
     for i, w in enumerate(WHEEL_NAMES):
         out.append(_Channel("friction_limit", w, m.friction_warning[:, i],
                             m.friction_clear[:, i], m.friction_limit[:, i],
-                            m.utilization[:, i], True, th.friction.min_duration,
+                            m.utilization[:, i], m.utilization[:, i], True,
+                            th.friction.min_duration,
                             th.friction.hold))
     with np.errstate(divide="ignore", invalid="ignore"):
         load_ratio = m.fz / m.reference_load
     for i, w in enumerate(WHEEL_NAMES):
         # a lifted wheel is at its limit as soon as it is past the lift level
         out.append(_Channel("wheel_lift", w, m.wheel_lift[:, i], m.wheel_lift_clear[:, i],
-                            m.wheel_lift[:, i], load_ratio[:, i], False,
+                            m.wheel_lift[:, i], load_ratio[:, i], load_ratio[:, i], False,
                             th.wheel_lift.min_duration, th.wheel_lift.hold))
     out.append(_Channel("rollover_risk", "", m.rollover_warning, m.rollover_clear,
-                        m.rollover_limit, np.abs(m.ltr), True, th.rollover.min_duration,
+                        m.rollover_limit, np.abs(m.ltr), m.ltr, True,
+                        th.rollover.min_duration,
                         th.rollover.hold))
     for i, w in enumerate(WHEEL_NAMES):
         out.append(_Channel("low_friction", w, m.low_friction[:, i],
                             m.low_friction_clear[:, i], m.low_friction[:, i], m.mu[:, i],
-                            False, th.low_friction.min_duration, th.low_friction.hold))
+                            m.mu[:, i], False, th.low_friction.min_duration, th.low_friction.hold))
     return out
 
 
 def _message(kind: str, wheel: str, peak: float, severity: str, t0: float, t1: float,
-             t_limit: float, th: Thresholds) -> str:
+             t_limit: float, th: Thresholds, side: str = "") -> str:
     where = WHEEL_WORDS.get(wheel, "vehicle")
     span = f"from {t0:.2f} s to {t1:.2f} s"
     if kind == "friction_limit":
@@ -189,7 +231,8 @@ def _message(kind: str, wheel: str, peak: float, severity: str, t0: float, t1: f
     if kind == "rollover_risk":
         lim = f", |LTR| past {th.rollover.limit:g} from {t_limit:.2f} s" \
             if severity == "limit" else ""
-        return f"rollover risk: |LTR| up to {peak:.2f} {span}{lim}"
+        return (f"rollover risk ({side or 'no'} wheels unloading): |LTR| up to {peak:.2f} "
+                f"{span}{lim}")
     if kind == "low_friction":
         return (f"low road friction under the {where} wheel: peak friction estimate "
                 f"{peak:.2f} (confidently below {th.low_friction.threshold:g}) {span}")
@@ -198,13 +241,17 @@ def _message(kind: str, wheel: str, peak: float, severity: str, t0: float, t1: f
 
 def _episodes_to_events(ch: _Channel, episodes: np.ndarray, th: Thresholds) -> list[Event]:
     events = []
-    for t0, t1, tl, peak in episodes:
+    for t0, t1, tl, peak, aux in episodes:
         if t1 - t0 < ch.min_duration:
             continue
         severity = "warning" if math.isnan(tl) else "limit"
+        side = ""
+        if ch.kind == "rollover_risk":  # LTR > 0: the right side carries it, the left unloads
+            side = "left" if aux > 0.0 else "right" if aux < 0.0 else ""
         events.append(Event(float(t0), float(t1), ch.kind, ch.wheel, float(peak),
-                            _message(ch.kind, ch.wheel, peak, severity, t0, t1, tl, th),
-                            severity, None if math.isnan(tl) else float(tl)))
+                            _message(ch.kind, ch.wheel, peak, severity, t0, t1, tl, th,
+                                     side),
+                            severity, None if math.isnan(tl) else float(tl), side))
     return events
 
 
@@ -212,7 +259,7 @@ def _close_open(ch: _Channel, state: np.ndarray, th: Thresholds) -> list[Event]:
     if state[0] == 0.0:
         return []
     t_end = state[4] if np.isnan(state[5]) else state[5]
-    episode = np.array([[state[1], t_end, state[2], state[3]]])
+    episode = np.array([[state[1], t_end, state[2], state[3], state[6]]])
     state[0] = 0.0
     return _episodes_to_events(ch, episode, th)
 
@@ -225,8 +272,8 @@ def _run(cols: Columns, th: Thresholds, static_loads) -> list[Event]:
     events: list[Event] = []
     for ch in _channels(m, th):
         state = _new_state()
-        eps = _scan(m.t, ch.enter, ch.clear, ch.limit, ch.value, ch.peak_is_max, ch.hold,
-                    state)
+        eps = _scan(m.t, ch.enter, ch.clear, ch.limit, ch.value, ch.aux, ch.peak_is_max,
+                    ch.hold, state)
         events.extend(_episodes_to_events(ch, eps, th))
         events.extend(_close_open(ch, state, th))
     return sorted(events, key=_sort_key)
@@ -307,8 +354,8 @@ class Detector:
         self._t_last = float(m.t[-1])
         events: list[Event] = []
         for ch, state in zip(channels, self._states, strict=True):
-            eps = _scan(m.t, ch.enter, ch.clear, ch.limit, ch.value, ch.peak_is_max, ch.hold,
-                    state)
+            eps = _scan(m.t, ch.enter, ch.clear, ch.limit, ch.value, ch.aux, ch.peak_is_max,
+                    ch.hold, state)
             events.extend(_episodes_to_events(ch, eps, self.thresholds))
         return sorted(events, key=_sort_key)
 
@@ -350,17 +397,19 @@ def score_events(detected: Iterable[Event], true: Iterable[Event], tolerance: fl
                  kinds: Sequence[str] = KINDS) -> dict:
     """Compare detected events with the true ones.
 
-    A true and a detected event *match* when they have the same kind and wheel and their
-    intervals, each widened by ``tolerance`` [s], overlap. Per kind: ``true`` (number of true
-    events), ``detected`` (true events with at least one match), ``missed`` (true events
-    with none), ``false_alarms`` (detected events matching no true event), ``reported``
-    (number of detected events). For friction_limit (and any kind whose true events carry a
-    ``t_limit``): ``lead_times`` [s], one per matched true episode that reached the limit:
-    true ``t_limit`` minus the start of the earliest matching detected event that is on at
-    ``t_limit`` (positive: the warning came first and was still on), or, if none is on then,
-    minus the start of the first matching one that begins later (negative: late). A true
-    limit crossing whose matching warnings all ended before it counts in
-    ``unwarned_limits`` instead (a warning that has gone out does not warn of the limit).
+    A true and a detected event *match* when they have the same kind and wheel (and, for a
+    rollover risk, the same unloading side where both name one: a warning for the other side
+    is a false alarm) and their intervals, each widened by ``tolerance`` [s], overlap. Per
+    kind: ``true`` (number of true events), ``detected`` (true events with at least one
+    match), ``missed`` (true events with none), ``false_alarms`` (detected events matching
+    no true event), ``reported`` (number of detected events). For friction_limit (and any
+    kind whose true events carry a ``t_limit``): ``lead_times`` [s], one per matched true
+    episode that reached the limit: true ``t_limit`` minus the start of the earliest
+    matching detected event that is on at ``t_limit`` (positive: the warning came first and
+    was still on), or, if none is on then, minus the start of the first matching one that
+    begins later (negative: late). A true limit crossing whose matching warnings all ended
+    before it counts in ``unwarned_limits`` instead (a warning that has gone out does not
+    warn of the limit).
     Also their minimum and mean, and ``vehicle_lead_time``: the first true limit crossing of
     the kind (any wheel) minus the start of the earliest detected event of the kind (any
     wheel) on at that moment (or starting within ``tolerance`` after it; None if neither).
@@ -372,7 +421,9 @@ def score_events(detected: Iterable[Event], true: Iterable[Event], tolerance: fl
     matches: list[tuple[int, int]] = []
     for i, te in enumerate(tru):
         for j, de in enumerate(det):
-            if te.kind == de.kind and te.wheel == de.wheel and _overlaps(te, de, tolerance):
+            if (te.kind == de.kind and te.wheel == de.wheel
+                    and (not te.side or not de.side or te.side == de.side)
+                    and _overlaps(te, de, tolerance)):
                 matches.append((i, j))
     by_kind: dict[str, dict] = {}
     all_kinds = list(kinds) + sorted({e.kind for e in tru + det} - set(kinds))
@@ -457,7 +508,8 @@ def events_frame(events: Iterable[Event]):
     """The events as a pandas DataFrame with the spec's columns first."""
     import pandas as pd
 
-    cols = ["t_start", "t_end", "kind", "wheel", "peak", "message", "severity", "t_limit"]
+    cols = ["t_start", "t_end", "kind", "wheel", "peak", "message", "severity", "t_limit",
+            "side"]
     return pd.DataFrame([asdict(e) for e in events], columns=cols)
 
 
