@@ -131,6 +131,12 @@ class EstimatorTuning:
         filter: the EKF's noise levels, gates and model assumptions (``ekf.FilterTuning``).
         peak: the peak-friction estimator's (``peak_friction.PeakFrictionTuning``).
         max_dt: s, longest EKF prediction step; a longer sample interval is sub-stepped.
+        max_gap: s, a longer interval between two samples (a logger pause; or a time column
+            not in seconds) restarts the filter at the sample after it, from that sample as
+            at a log's start: the car's motion over the gap is unknown, and sub-stepping
+            across it would cost time in proportion to the gap (a 10^4 s gap: 10^6 steps).
+            The friction, mass and radius estimates carry on; the peak friction's
+            posterior widens over the gap as over any time without evidence.
         rls_time_constant: s, memory of the friction-in-use RLS (lambda = exp(-dt/tau)).
         rls_p0: initial RLS covariance (1/N^2).
         rls_p_max: bound of the RLS covariance (against wind-up).
@@ -186,6 +192,7 @@ class EstimatorTuning:
     filter: ekf.FilterTuning = field(default_factory=ekf.FilterTuning)
     peak: pf.PeakFrictionTuning = field(default_factory=pf.PeakFrictionTuning)
     max_dt: float = 0.01
+    max_gap: float = 2.0
     rls_time_constant: float = 0.02
     rls_p0: float = 1e-6
     rls_p_max: float = 1e-4
@@ -391,10 +398,13 @@ def run_kernel(
                 ekf.predict(x, cov, u_prev, p, q, h, var_bounds, ws)  # input held from k-1
         else:
             dt = 0.0
+            if clock[K_STARTED] == 0.0:
+                # the log's first sample; a restart after a gap (-1) keeps the peak
+                # friction's clocks, so that its posterior widens over the gap's time
+                for i in range(4):
+                    clock[K_PF_LAST + i] = tk - (i * period) / 4.0
+                    clock[K_MU_STALE + i] = 1.0
             clock[K_STARTED] = 1.0
-            for i in range(4):
-                clock[K_PF_LAST + i] = tk - (i * period) / 4.0
-                clock[K_MU_STALE + i] = 1.0
         clock[K_T_PREV] = tk
         nis, n_used = ekf.update(x, cov, z[k], z_valid, uk, p, r_diag, gate, var_bounds,
                                  ws, status)
@@ -869,11 +879,19 @@ class Estimator:
         self._z = np.empty((1, N_MEAS))
         self._u = np.empty((1, N_INPUTS))
         self.samples = 0
+        self.restarts: list[float] = []  # t of the last sample before each restarting gap
 
     # -- both paths
     def _start(self, first_sample) -> None:
         self.x, self.cov = ekf.initial_state(first_sample, self.vehicle, self.tuning.filter,
                                              self.p)
+
+    def _restart(self, sample) -> None:
+        """After a gap longer than ``tuning.max_gap``: the filter's states and covariance
+        start afresh from this sample; the friction, mass and radius estimates carry on."""
+        self._start(sample)
+        self.clock[K_STARTED] = -1.0  # no prediction across the gap (run_kernel)
+        self.restarts.append(float(self.clock[K_T_PREV]))
 
     def _run(self, k0, k1, t, z, u, out: _Outputs) -> None:
         run_kernel(
@@ -909,6 +927,8 @@ class Estimator:
             raise ValueError(f"t = {t} does not increase (previous {self.clock[K_T_PREV]})")
         if self.x is None:
             self._start(sample)
+        elif t - self.clock[K_T_PREV] > self.tuning.max_gap:
+            self._restart(sample)
         for k, col in enumerate(pm.MEASUREMENT_COLUMNS):
             self._z[0, k] = get(col) if col is not None else 0.0
         for k, col in enumerate(pm.INPUT_COLUMNS):
@@ -993,10 +1013,20 @@ def estimate(log, vehicle=None, sensors: str = "standard",
     z = ekf.measurement_vector(frame)
     u = ekf.input_vector(frame, est.u_mask)
     out = _Outputs(n)
+    if n > 1 and float(np.median(np.diff(t))) > est.tuning.max_gap:
+        raise ValueError(
+            f"{slog.source}: column 't': the median interval between samples is "
+            f"{float(np.median(np.diff(t))):.6g} s, longer than max_gap "
+            f"({est.tuning.max_gap:g} s): t must be in seconds (is it in milliseconds?)")
     if n:
         est._start(frame.iloc[0])
         t1 = time.perf_counter()
-        est._run(0, n, t, z, u, out)
+        # pieces between the gaps longer than max_gap, the filter restarted after each
+        gaps = (np.flatnonzero(np.diff(t) > est.tuning.max_gap) + 1).tolist()
+        for k0, k1 in zip([0, *gaps], [*gaps, n], strict=True):
+            if k0 > 0:
+                est._restart(frame.iloc[k0])
+            est._run(k0, k1, t, z, u, out)
         t_kernel = time.perf_counter() - t1
     else:
         t_kernel = 0.0
@@ -1014,6 +1044,7 @@ def estimate(log, vehicle=None, sensors: str = "standard",
     info["kernel_seconds"] = t_kernel
     info["total_seconds"] = time.perf_counter() - t0
     info["unobservable"] = _unobservable(sensors, est)
+    info["restarts"] = list(est.restarts)
     info["mass_observable"] = est.mass_observable
     info["mass_final"] = float(est.mass_state[rls.ME_M])
     info["drag_final"] = float(est.mass_state[rls.ME_C])
