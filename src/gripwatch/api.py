@@ -23,6 +23,13 @@ def _vehicle(vehicle: Vehicle | str | Path | None) -> Vehicle:
     return vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
 
 
+class RunSummary(str):
+    """The printable summary of a run (a ``str``), with ``failed``: how many of its logs
+    could not be estimated (a batch goes on past them; the command line then exits 1)."""
+
+    failed: int = 0
+
+
 def _check_table_suffix(path: Path) -> None:
     if path.suffix.lower() not in (".csv", ".parquet", ".pq"):
         raise ValueError(f"{path}: output must end in .csv or .parquet")
@@ -89,12 +96,17 @@ def estimate_one(log_path: str | Path, out: str | Path, vehicle: Vehicle | str |
                  sensors: str = "standard", metrics: str | Path | None = None,
                  events: str | Path | None = None, thresholds: str | Path | None = None,
                  mapping: str | Path | None = None) -> dict[str, Any]:
-    """Estimate one log; write the estimate log (and metrics, events). Returns a summary."""
+    """Estimate one log; write the estimate log (and metrics, events). Returns a summary.
+
+    The outputs are written together once all are computed: if any cannot be, none is.
+    """
     from gripwatch.estimation import estimate
-    from gripwatch.io import read_log, write_json, write_table
+    from gripwatch.io import atomic_outputs, read_log, write_json, write_table
 
     out = Path(out)
     _check_table_suffix(out)
+    if thresholds is not None and events is None:
+        raise ValueError("thresholds are the detector's: give an event log (--events) too")
     car = _vehicle(vehicle)
     log = read_log(log_path, mapping=mapping)
     result = estimate(log, car, sensors=sensors)
@@ -109,10 +121,13 @@ def estimate_one(log_path: str | Path, out: str | Path, vehicle: Vehicle | str |
                               "mass_std_kg": round(float(result.frame["mass_std"].iloc[-1]), 1),
                               "drag_kg_per_m": round(result.info["drag_final"], 3),
                               "road_force_n": round(result.info["road_force_final"], 1)}
+    if result.info.get("restarts"):
+        summary["restarts"] = result.info["restarts"]
     detected = None
     if events is not None:
-        detected = _detect_and_write(result.frame, events, thresholds, car)
+        detected = _detect(result.frame, thresholds, car)
         summary["events"] = len(detected)
+    table: dict[str, Any] | None = None
     if log.has_truth:
         from gripwatch.estimation.metrics import estimation_metrics
 
@@ -120,23 +135,29 @@ def estimate_one(log_path: str | Path, out: str | Path, vehicle: Vehicle | str |
         if detected is not None:
             table["events"] = _score(log.frame, detected, car)
         summary["metrics"] = table
-        if metrics is not None:
-            write_json(table, metrics)
     elif metrics is not None:
-        write_json({"note": "the log has no true_ columns: no metrics"}, metrics)
-    write_table(result.frame, out)
+        table = {"note": "the log has no true_ columns: no metrics"}
+    with atomic_outputs([out, events, metrics]) as (out_tmp, events_tmp, metrics_tmp):
+        write_table(result.frame, out_tmp)
+        if events_tmp is not None:
+            _write_events(detected, events_tmp)
+        if metrics_tmp is not None:
+            write_json(table, metrics_tmp)
     return summary
 
 
-def _detect_and_write(frame, events_path, thresholds, car):
+def _detect(frame, thresholds, car):
     from gripwatch.detection.detector import detect
     from gripwatch.detection.margins import static_wheel_loads
     from gripwatch.detection.thresholds import load_thresholds
+
+    return detect(frame, load_thresholds(thresholds), static_loads=static_wheel_loads(car))
+
+
+def _write_events(found, path):
     from gripwatch.io import write_events
 
-    found = detect(frame, load_thresholds(thresholds), static_loads=static_wheel_loads(car))
-    write_events(found, events_path)
-    return found
+    write_events(found, path)
 
 
 def _score(log_frame, detected, car) -> dict:
@@ -157,7 +178,7 @@ def estimate_files(logs: Sequence[str | Path], out: str | Path, vehicle=None,
     if len(paths) == 1 and Path(out).suffix:
         summary = estimate_one(paths[0], out, vehicle, sensors, metrics, events, thresholds,
                                mapping)
-        return format_summary(summary)
+        return RunSummary(format_summary(summary))
     from gripwatch.study.batch import estimate_batch
 
     return estimate_batch(paths, out_dir=Path(out), vehicle=vehicle, sensors=sensors,
@@ -172,6 +193,10 @@ def format_summary(summary: dict[str, Any]) -> str:
         lines.append(f"learnt at the end: mass {v['mass_kg']:.0f} +- {v['mass_std_kg']:.0f} kg,"
                      f" drag {v['drag_kg_per_m']:.2f} kg/m, road force {v['road_force_n']:.0f} N"
                      " (a grade's m g sin(theta), uphill positive)")
+    if "restarts" in summary:
+        first = summary["restarts"][0]
+        lines.append(f"the filter restarted after {len(summary['restarts'])} gap(s) in the log "
+                     f"(the first after t = {first:.6g} s)")
     if "events" in summary:
         lines.append(f"events: {summary['events']}")
     if "metrics" in summary:
@@ -183,19 +208,34 @@ def format_summary(summary: dict[str, Any]) -> str:
 
 def detect_file(estimate_path: str | Path, out: str | Path, thresholds=None, vehicle=None,
                 log: str | Path | None = None, metrics: str | Path | None = None) -> str:
-    """``gripwatch detect``: events of an estimate log; scored against a log's truth."""
-    from gripwatch.detection.detector import format_scores
-    from gripwatch.io import read_log, read_table, write_json
+    """``gripwatch detect``: events of an estimate log; scored against a log's truth.
 
+    The estimate log is checked (:func:`gripwatch.io.read_estimate`), and the log to score
+    against must be the one it was estimated from. Outputs are written together once all
+    are computed.
+    """
+    from gripwatch.detection.detector import format_scores
+    from gripwatch.io import atomic_outputs, check_same_samples, read_estimate, read_log, write_json
+
+    if metrics is not None and log is None:
+        raise ValueError("the scores need the sensor log with the truth: give --log too")
     car = _vehicle(vehicle)
-    frame = read_table(estimate_path)
-    found = _detect_and_write(frame, out, thresholds, car)
-    text = f"wrote {out}: {len(found)} events"
+    frame = read_estimate(estimate_path)
+    scores = None
     if log is not None:
-        scores = _score(read_log(log).frame, found, car)
+        sensor_log = read_log(log)
+        check_same_samples(sensor_log.frame, frame, log_source=str(log),
+                           estimate_source=str(estimate_path))
+    found = _detect(frame, thresholds, car)
+    if log is not None:
+        scores = _score(sensor_log.frame, found, car)
+    with atomic_outputs([out, metrics]) as (out_tmp, metrics_tmp):
+        _write_events(found, out_tmp)
+        if metrics_tmp is not None:
+            write_json(scores, metrics_tmp)
+    text = f"wrote {out}: {len(found)} events"
+    if scores is not None:
         text += "\n" + format_scores(scores)
-        if metrics is not None:
-            write_json(scores, metrics)
     return text
 
 
@@ -204,12 +244,14 @@ def report_files(log_path: str | Path, estimate_path: str | Path, out: str | Pat
     """``gripwatch report``: one self-contained HTML file from a log and its estimate."""
     from gripwatch.detection.detector import event_from_record, true_events
     from gripwatch.detection.margins import static_wheel_loads
-    from gripwatch.io import read_events, read_log, read_table
+    from gripwatch.io import check_same_samples, read_estimate, read_events, read_log
     from gripwatch.report.html import write_report
 
     car = _vehicle(vehicle)
     log = read_log(log_path)
-    est = read_table(estimate_path)
+    est = read_estimate(estimate_path)
+    check_same_samples(log.frame, est, log_source=str(log_path),
+                       estimate_source=str(estimate_path))
     found = [event_from_record(e) for e in read_events(events)] if events else []
     metrics = None
     truth = None

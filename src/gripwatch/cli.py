@@ -8,6 +8,7 @@ returns the exit status (0 success, 1 bad input, 2 usage error).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -20,6 +21,39 @@ MANEUVER_NAMES = ("ramp-steer", "step-steer", "sine-dwell", "lane-change", "brak
 
 class CommandError(Exception):
     """A failure with a message for the user (bad input, unreadable file)."""
+
+
+def _positive(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def _finite(text: str) -> float:
+    """An argparse type: a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+def _count(text: str) -> int:
+    """An argparse type: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
+    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -35,12 +69,13 @@ def _parser() -> argparse.ArgumentParser:
     src.add_argument("--maneuver", choices=MANEUVER_NAMES, help="a standard test maneuver")
     src.add_argument("--scenario", type=Path, help="a TOML scenario file")
     src.add_argument("--inputs", type=Path, help="a table (CSV/Parquet) of inputs to replay")
-    s.add_argument("--mu", type=float, default=0.8, help="road peak friction (default 0.8)")
-    s.add_argument("--grade", type=float, default=0.0,
+    s.add_argument("--mu", type=_positive, default=0.8, help="road peak friction (default 0.8)")
+    s.add_argument("--grade", type=_finite, default=0.0,
                    help="road slope dz/dX, 0.04 = 4 %% uphill at the start (default 0)")
     s.add_argument("--vehicle", type=Path, help="vehicle TOML file (default: paper Table 1)")
-    s.add_argument("--rate", type=float, default=100.0, help="log rate, Hz (default 100)")
-    s.add_argument("--dt", type=float, default=0.001, help="integration step, s (default 0.001)")
+    s.add_argument("--rate", type=_positive, default=100.0, help="log rate, Hz (default 100)")
+    s.add_argument("--dt", type=_positive, default=0.001,
+                   help="integration step, s (default 0.001)")
     s.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
     s.add_argument("--noise", action=argparse.BooleanOptionalAction, default=True,
                    help="add realistic sensor noise and bias (default on)")
@@ -56,7 +91,7 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--events", type=Path, help="also detect events, .jsonl or .csv")
     e.add_argument("--thresholds", type=Path, help="detector thresholds TOML")
     e.add_argument("--mapping", type=Path, help="channel mapping TOML for MDF4 or renamed logs")
-    e.add_argument("--workers", type=int, default=None, help="processes for a batch of logs")
+    e.add_argument("--workers", type=_count, default=None, help="processes for a batch of logs")
 
     d = sub.add_parser("detect", help="detect critical situations in an estimate log")
     d.add_argument("estimate", type=Path, help="estimate log (.csv/.parquet)")
@@ -79,7 +114,7 @@ def _parser() -> argparse.ArgumentParser:
     w = sub.add_parser("sweep", help="a Monte Carlo study from a study file")
     w.add_argument("study", type=Path, help="study TOML file")
     w.add_argument("--out", type=Path, required=True, help="output folder")
-    w.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
+    w.add_argument("--workers", type=_count, default=None, help="local processes (default: cores)")
     w.add_argument("--scheduler", help="address of a Dask scheduler, tcp://HOST:PORT")
 
     pa = sub.add_parser("params", help="vehicle parameter files")
@@ -122,6 +157,11 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
                              thresholds=args.thresholds, mapping=args.mapping,
                              workers=args.workers)
     print(summary)
+    failed = getattr(summary, "failed", 0)
+    if failed:
+        print(f"gripwatch estimate: error: {failed} log(s) could not be estimated (see above)",
+              file=sys.stderr)
+        return 1
     return 0
 
 

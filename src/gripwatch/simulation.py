@@ -32,7 +32,13 @@ from gripwatch.model.dynamics import (
     rhs,
     rk4_step,
 )
-from gripwatch.model.params import GRAVITY, Vehicle, load_vehicle, static_wheel_loads
+from gripwatch.model.params import (
+    GRAVITY,
+    Vehicle,
+    VehicleFileError,
+    load_vehicle,
+    static_wheel_loads,
+)
 from gripwatch.model.state import BRAKE, DRIVE, N_AUX, N_INPUTS, N_STATES, OMEGA, A, S, U
 from gripwatch.scenarios import driver as _driver
 from gripwatch.scenarios import maneuvers as _maneuvers
@@ -130,7 +136,13 @@ class SimulationError(RuntimeError):
 
 def tire_coefficients(vehicle: Vehicle) -> np.ndarray:
     """(4, n) coefficient rows of the vehicle's tire, mirrored for the right-hand side."""
-    tire = load_tire(vehicle.tire.property_file)
+    prop = vehicle.tire.property_file
+    if prop is not None and not Path(prop).is_file():
+        raise VehicleFileError(f"{vehicle.source or vehicle.name}: [tire] property_file "
+                               f"{str(prop)!r} does not "
+                               "exist (the simulator needs the tire's .tir file; the estimator "
+                               "does not)")
+    tire = load_tire(prop)
     if vehicle.tire.model == "dugoff":
         # Dugoff's tire with the Magic Formula tire's slopes at the mean static load.
         tire = tire.to_dugoff(float(static_wheel_loads(vehicle).mean()))

@@ -68,6 +68,14 @@ def test_the_command_line_estimates_a_folder(log_folder, tmp_path, capsys):
 
     log_folder, _ = log_folder
     out = tmp_path / "cli"
-    assert main(["estimate", str(log_folder), "--out", str(out), "--workers", "1"]) == 0
-    assert "estimated 3 logs" in capsys.readouterr().out
+    # the folder holds a corrupt log: the batch goes on past it, writes its table, and the
+    # exit status says that a log failed (scripts and CI can tell)
+    assert main(["estimate", str(log_folder), "--out", str(out), "--workers", "1"]) == 1
+    captured = capsys.readouterr()
+    assert "estimated 3 logs" in captured.out
+    assert "1 log(s) could not be estimated" in captured.err
     assert len(read_table(out / "batch.parquet")) == 3
+    good = tmp_path / "good"
+    good.mkdir()
+    (good / "a-step.parquet").write_bytes((log_folder / "a-step.parquet").read_bytes())
+    assert main(["estimate", str(good), "--out", str(tmp_path / "cli2"), "--workers", "1"]) == 0

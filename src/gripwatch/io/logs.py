@@ -287,6 +287,12 @@ def _at(i: int, t: np.ndarray | None) -> str:
 def _as_float(s: pd.Series, name: str, source: str, t: np.ndarray | None) -> np.ndarray:
     """Column as float64 with NaN for missing cells; a non-number names the column and row."""
     dtype = s.dtype
+    if pd.api.types.is_timedelta64_dtype(dtype):  # a duration (Parquet, pandas): in seconds
+        return s.dt.total_seconds().to_numpy(dtype=np.float64, na_value=np.nan)
+    if pd.api.types.is_datetime64_any_dtype(dtype):
+        raise LogFormatError(f"column {name!r}: date-times at {_at(0, t)}, expected seconds "
+                             "(a number; subtract the start time)", source=source,
+                             column=name, row=1)
     if pd.api.types.is_bool_dtype(dtype):
         raise LogFormatError(f"column {name!r}: boolean values at {_at(0, t)}, expected "
                              "numbers", source=source, column=name, row=1)
@@ -420,13 +426,14 @@ def _csv_header(path: Path, source: str) -> list[str]:
     raise LogFormatError("empty file: no header line", source=source)
 
 
-def _read_csv(path: Path, source: str, rename: Mapping[str, str]) -> pd.DataFrame:
+def _read_csv(path: Path, source: str, rename: Mapping[str, str],
+              known: Mapping[str, Any] = SENSOR_LOG_COLUMNS) -> pd.DataFrame:
     header = _csv_header(path, source)
     if len(set(header)) != len(header):
         dup = sorted({n for n in header if header.count(n) > 1})
         raise LogFormatError(f"duplicate column(s) {dup} in the header", source=source,
                              column=dup[0])
-    numeric = [h for h in header if rename.get(h, h) in SENSOR_LOG_COLUMNS]
+    numeric = [h for h in header if rename.get(h, h) in known]
     # Fast path: pyarrow with the spec's columns as float64. When a column will not convert
     # (a word, a cell of blanks), pyarrow names it; read that one as text and let validation
     # find the row, so that one bad cell costs one more fast read, not a slow one.
@@ -614,6 +621,73 @@ def read_table(path: str | os.PathLike) -> pd.DataFrame:
                          source=str(path))
 
 
+ESTIMATE_REQUIRED: tuple[str, ...] = (
+    TIME.name, "vx", "ltr",
+    *(f"{q}_{w}" for q in ("fx", "fy", "fz", "mu") for w in WHEEL_NAMES))
+"""The estimate-log columns the detector and the report cannot do without."""
+
+
+def read_estimate(path: str | os.PathLike) -> pd.DataFrame:
+    """Read an estimate log (CSV or Parquet) for the detector or the report, checked.
+
+    As a sensor log is: every column of :data:`ESTIMATE_REQUIRED` present (a detector
+    missing, say, ``mu_fl`` would see no friction limit on any wheel), at least one row,
+    ``t`` finite and strictly increasing, the spec's columns numeric; each error names the
+    column and the row (:class:`LogFormatError`). A NaN cell is kept (a gap the detector
+    does not judge). Other columns are carried through as read.
+    """
+    path = Path(path)
+    source = str(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{source}: no such estimate log")
+    suffix = path.suffix.lower()
+    if suffix in CSV_SUFFIXES:
+        df = _read_csv(path, source, {}, known=ESTIMATE_COLUMNS)
+    elif suffix in PARQUET_SUFFIXES:
+        df = _read_parquet(path, source)
+    else:
+        raise LogFormatError(f"unknown estimate log format {suffix!r}: expected .csv or "
+                             ".parquet", source=source)
+    df = df.set_axis([str(c) for c in df.columns], axis=1)
+    missing = [c for c in ESTIMATE_REQUIRED if c not in df.columns]
+    if missing:
+        hint = ""
+        if all(c in df.columns for c in REQUIRED_COLUMNS):
+            hint = " (this is a sensor log: `gripwatch estimate` makes the estimate log)"
+        raise LogFormatError(f"estimate log lacks column {missing[0]!r}{hint}",
+                             source=source, column=missing[0])
+    if len(df) == 0:
+        raise LogFormatError("no data rows", source=source)
+    t = _as_float(df[TIME.name], TIME.name, source, None)
+    _check_time(t, source)
+    df = df.copy(deep=False)
+    df[TIME.name] = t
+    for name in df.columns:
+        if name != TIME.name and name in ESTIMATE_COLUMNS and df[name].dtype != np.float64:
+            df[name] = _as_float(df[name], name, source, t)
+    return df
+
+
+def check_same_samples(log_frame: pd.DataFrame, estimate_frame: pd.DataFrame, *,
+                       log_source: str = "log", estimate_source: str = "estimate") -> None:
+    """Refuse an estimate that is not of this log: the estimate log has one row per sample
+    of its sensor log, at the same ``t``. The message names the first row that differs."""
+    n_log, n_est = len(log_frame), len(estimate_frame)
+    if n_log != n_est:
+        raise LogFormatError(f"{estimate_source} has {n_est} rows but the log {log_source} "
+                             f"has {n_log}: not an estimate of that log",
+                             source=estimate_source)
+    t_log = log_frame[TIME.name].to_numpy(dtype=float)
+    t_est = estimate_frame[TIME.name].to_numpy(dtype=float)
+    differ = ~np.isclose(t_log, t_est, rtol=0.0, atol=1e-6)
+    if differ.any():
+        i = int(np.flatnonzero(differ)[0])
+        raise LogFormatError(
+            f"column 't' at row {i + 1}: {t_est[i]:.6g} s, but the log {log_source} has "
+            f"{t_log[i]:.6g} s there: not an estimate of that log",
+            source=estimate_source, column=TIME.name, row=i + 1)
+
+
 # ------------------------------------------------------------------------------------------
 # Writing
 # ------------------------------------------------------------------------------------------
@@ -627,10 +701,16 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
     is left as it was, and the exception propagates. Missing parent directories are created.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(
-        prefix=f".{target.name}.", suffix=f".tmp{target.suffix}", dir=target.parent or "."
-    )
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(
+            prefix=f".{target.name}.", suffix=f".tmp{target.suffix}", dir=target.parent or "."
+        )
+    except (FileExistsError, NotADirectoryError):
+        raise NotADirectoryError(f"cannot write {target}: a file is in the way of its folder "
+                                 f"{target.parent}") from None
+    except OSError as exc:  # name the file asked for, not the temporary one
+        raise OSError(exc.errno, f"cannot write {target}: {exc.strerror}") from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
@@ -646,6 +726,15 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
+
+
+@contextlib.contextmanager
+def atomic_outputs(paths: Iterable[str | os.PathLike | None]) -> Iterator[list[Path | None]]:
+    """:func:`atomic_output` for several files written together: a temporary path for each
+    (``None`` for a ``None``), renamed over their targets only once the block has written
+    them all; if it raises, none of the targets is touched."""
+    with contextlib.ExitStack() as stack:
+        yield [None if p is None else stack.enter_context(atomic_output(p)) for p in paths]
 
 
 def _umask() -> int:

@@ -251,8 +251,9 @@ def from_dict(
         raise VehicleFileError(
             "[tire] effective_rolling_radius exceeds unloaded_radius by more than 5 %"
         )
-    if t.property_file is not None and not Path(t.property_file).is_file():
-        raise VehicleFileError(f"[tire] property_file {str(t.property_file)!r} does not exist")
+    # a property_file that is not there is not checked here: only the simulator reads it
+    # (simulation.tire_coefficients); the estimator needs the radius and stiffness above, so
+    # a copied vehicle file without its .tir still serves the estimator
     return Vehicle(name=name, source=source, **built)
 
 

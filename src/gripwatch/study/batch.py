@@ -129,7 +129,8 @@ def _order(frame: pd.DataFrame) -> pd.DataFrame:
 def estimate_batch(paths, out_dir, vehicle=None, sensors: str = "standard", thresholds=None,
                    mapping=None, workers: int | None = None, scheduler: str | None = None,
                    progress: bool = True) -> str:
-    """Estimate every log of ``paths`` into ``out_dir``; returns a printable summary.
+    """Estimate every log of ``paths`` into ``out_dir``; returns a printable summary (a
+    :class:`gripwatch.api.RunSummary`, whose ``failed`` counts the logs that failed).
 
     ``paths``: log files (use :func:`gripwatch.api.expand_logs` for folders and globs);
     ``vehicle``: a ``Vehicle``, a vehicle file or None (the default car); ``sensors``,
@@ -167,7 +168,12 @@ def estimate_batch(paths, out_dir, vehicle=None, sensors: str = "standard", thre
     frame = _order(read_chunks([chunk_path(i) for i in range(len(chunks))]))
     target = write_table(frame, out_dir / BATCH_FILE)
     wall = time.perf_counter() - t0
-    return format_batch(frame, description, stats.computed, stats.resumed, wall, target)
+    from gripwatch.api import RunSummary
+
+    summary = RunSummary(format_batch(frame, description, stats.computed, stats.resumed, wall,
+                                      target))
+    summary.failed = int((frame["error"] != "").sum())
+    return summary
 
 
 def format_batch(frame: pd.DataFrame, where: str, computed: int, resumed: int, wall: float,
