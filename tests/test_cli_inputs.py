@@ -183,3 +183,24 @@ def test_a_copied_vehicle_file_without_its_tire_file_serves_the_estimator(files,
                  str(tmp_path / "log.csv")]) == 1
     err = _error(capsys)
     assert "property_file" in err and "does not exist" in err
+
+
+def test_a_bad_ground_truth_column_costs_that_column_not_the_estimate(files, tmp_path,
+                                                                    capsys):
+    """The spec: true_ columns are read only by the evaluation."""
+    _, _, _, short = files
+    frame = pd.read_csv(short)
+    frame["true_fz_fl"] = frame["true_fz_fl"].astype(object)
+    frame.loc[7, "true_fz_fl"] = "oops"
+    path = tmp_path / "bad_truth.csv"
+    frame.to_csv(path, index=False)
+    out = tmp_path / "est.csv"
+    with pytest.warns(UserWarning, match="'true_fz_fl'.*row 8.*left out"):
+        assert main(["estimate", str(path), "--out", str(out), "--events",
+                     str(tmp_path / "ev.jsonl"), "--metrics", str(tmp_path / "m.json")]) == 0
+    assert out.exists() and "fz_fr" in capsys.readouterr().out  # the other wheels' metrics
+    frame["speed"] = frame["speed"].astype(object)
+    frame.loc[7, "speed"] = "oops"  # a sensor column stays an error
+    frame.to_csv(path, index=False)
+    assert main(["estimate", str(path), "--out", str(tmp_path / "est2.csv")]) == 1
+    assert "'speed'" in _error(capsys)

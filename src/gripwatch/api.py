@@ -133,7 +133,10 @@ def estimate_one(log_path: str | Path, out: str | Path, vehicle: Vehicle | str |
 
         table = estimation_metrics(log.frame, result.frame, car)
         if detected is not None:
-            table["events"] = _score(log.frame, detected, car)
+            try:
+                table["events"] = _score(log.frame, detected, car)
+            except ValueError as exc:  # the truth lacks a normal force or force column
+                table["events"] = {"note": f"no event scores: {exc}"}
         summary["metrics"] = table
     elif metrics is not None:
         table = {"note": "the log has no true_ columns: no metrics"}

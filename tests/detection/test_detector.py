@@ -293,6 +293,11 @@ def test_severity_and_limit_time_survive_the_event_log(tmp_path, estimate_factor
                 assert b.t_limit is None
             else:
                 assert b.t_limit == pytest.approx(e.t_limit, abs=0.005)  # 2 decimals
+    # the message says against which friction the use is judged
+    assert "% of the road's friction" in events[0].message
+    cautious = D.detect(estimate_factory(t, utilization=_fl_only(u)), D.load_thresholds())
+    assert "of the friction it can count on (its estimate less 1.5 sigma, at least 0.4)" in \
+        cautious[0].message
     # another tool's message: severity unknown, not a guess
     other = D.event_from_record({"t_start": 1.0, "t_end": 2.0, "kind": "friction_limit",
                                  "wheel": "fl", "peak": 0.99, "message": "slip!"})

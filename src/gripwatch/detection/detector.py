@@ -223,8 +223,14 @@ def _message(kind: str, wheel: str, peak: float, severity: str, t0: float, t1: f
     span = f"from {t0:.2f} s to {t1:.2f} s"
     if kind == "friction_limit":
         lim = f", at the limit from {t_limit:.2f} s" if severity == "limit" else ""
-        return (f"{where} tire used up to {100 * peak:.0f} % of the road's friction "
-                f"{span}{lim}")
+        # the utilization is judged against a cautious friction: say which
+        fr = th.friction
+        cautious = ([f"its estimate less {fr.mu_sigmas:g} sigma"] if fr.mu_sigmas > 0.0
+                    else []) + ([f"at least {fr.min_mu:g}"] if not math.isnan(fr.min_mu)
+                                else [])
+        basis = (f"the friction it can count on ({', '.join(cautious)})" if cautious
+                 else "the road's friction")
+        return f"{where} tire used up to {100 * peak:.0f} % of {basis} {span}{lim}"
     if kind == "wheel_lift":
         return (f"{where} wheel nearly off the ground: normal force down to "
                 f"{100 * peak:.0f} % of its reference load {span}")

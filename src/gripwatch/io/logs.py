@@ -74,6 +74,7 @@ import os
 import re
 import tempfile
 import tomllib
+import warnings
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -377,20 +378,31 @@ def _validate(df: pd.DataFrame, source: str, scale: Mapping[str, float] | None) 
 
     converted: dict[str, np.ndarray] = {TIME.name: t}
     dropouts: dict[str, int] = {}
+    unusable_truth: list[str] = []
     for name in df.columns:
         if name == TIME.name or name not in SENSOR_LOG_COLUMNS:
             continue
-        arr = _as_float(df[name], name, source, t)
-        if name in scale:
-            arr = arr * scale[name]
-        _check_bounds(arr, name, source, t)
+        try:
+            arr = _as_float(df[name], name, source, t)
+            if name in scale:
+                arr = arr * scale[name]
+            _check_bounds(arr, name, source, t)
+        except LogFormatError as exc:
+            if not name.startswith(TRUTH_PREFIX):
+                raise
+            # ground truth is for the evaluation only (the spec): a bad column of it costs
+            # that column, not the estimate
+            warnings.warn(f"{exc}; the column is left out (ground truth, used only to "
+                          "evaluate)", stacklevel=3)
+            unusable_truth.append(name)
+            continue
         converted[name] = arr
         if name in SENSOR_COLUMN_NAMES:
             dropouts[name] = int(np.count_nonzero(np.isnan(arr)))
 
     # A shallow copy (copy-on-write): only the columns that needed converting are replaced,
     # so a frame that is already float64 costs no copy.
-    data = df.copy(deep=False)
+    data = df.drop(columns=unusable_truth) if unusable_truth else df.copy(deep=False)
     if not data.index.equals(pd.RangeIndex(len(data))):
         data.index = pd.RangeIndex(len(data))
     for c, arr in converted.items():
