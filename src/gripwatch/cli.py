@@ -23,26 +23,25 @@ class CommandError(Exception):
     """A failure with a message for the user (bad input, unreadable file)."""
 
 
-def _positive(text: str) -> float:
-    """An argparse type: a finite number > 0."""
+def _number(text: str, *, positive: bool) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    if not math.isfinite(value) or (positive and not value > 0.0):
+        raise argparse.ArgumentTypeError(
+            f"must be a finite number{' > 0' if positive else ''}, got {text!r}")
     return value
+
+
+def _positive(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    return _number(text, positive=True)
 
 
 def _finite(text: str) -> float:
     """An argparse type: a finite number."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
-    return value
+    return _number(text, positive=False)
 
 
 def _count(text: str) -> int:
