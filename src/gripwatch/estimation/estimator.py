@@ -1013,11 +1013,12 @@ def estimate(log, vehicle=None, sensors: str = "standard",
     z = ekf.measurement_vector(frame)
     u = ekf.input_vector(frame, est.u_mask)
     out = _Outputs(n)
-    if n > 1 and float(np.median(np.diff(t))) > est.tuning.max_gap:
+    typical = float(np.median(np.diff(t))) if n > 1 else 0.0
+    if typical > est.tuning.max_gap:
         raise ValueError(
             f"{slog.source}: column 't': the median interval between samples is "
-            f"{float(np.median(np.diff(t))):.6g} s, longer than max_gap "
-            f"({est.tuning.max_gap:g} s): t must be in seconds (is it in milliseconds?)")
+            f"{typical:.6g} s, longer than max_gap ({est.tuning.max_gap:g} s): t must be in "
+            "seconds (is it in milliseconds?)")
     if n:
         est._start(frame.iloc[0])
         t1 = time.perf_counter()
