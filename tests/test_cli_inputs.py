@@ -185,22 +185,31 @@ def test_a_copied_vehicle_file_without_its_tire_file_serves_the_estimator(files,
     assert "property_file" in err and "does not exist" in err
 
 
-def test_a_bad_ground_truth_column_costs_that_column_not_the_estimate(files, tmp_path,
-                                                                    capsys):
-    """The spec: true_ columns are read only by the evaluation."""
-    _, _, _, short = files
-    frame = pd.read_csv(short)
-    frame["true_fz_fl"] = frame["true_fz_fl"].astype(object)
-    frame.loc[7, "true_fz_fl"] = "oops"
-    path = tmp_path / "bad_truth.csv"
-    frame.to_csv(path, index=False)
-    out = tmp_path / "est.csv"
-    with pytest.warns(UserWarning, match="'true_fz_fl'.*row 8.*left out"):
-        assert main(["estimate", str(path), "--out", str(out), "--events",
-                     str(tmp_path / "ev.jsonl"), "--metrics", str(tmp_path / "m.json")]) == 0
-    assert out.exists() and "fz_fr" in capsys.readouterr().out  # the other wheels' metrics
-    frame["speed"] = frame["speed"].astype(object)
-    frame.loc[7, "speed"] = "oops"  # a sensor column stays an error
-    frame.to_csv(path, index=False)
-    assert main(["estimate", str(path), "--out", str(tmp_path / "est2.csv")]) == 1
-    assert "'speed'" in _error(capsys)
+def test_outputs_that_cannot_all_be_written_are_refused_before_the_work(files, tmp_path,
+                                                                       capsys):
+    """A folder where the estimate log should go left the events and metrics written; a
+    bad event suffix was found after the whole estimate; one file for two outputs was
+    silently overwritten. Now none of them gets as far as writing anything."""
+    _, log, est, _ = files
+    folder = tmp_path / "est.csv"
+    folder.mkdir()
+    events, metrics = tmp_path / "ev.jsonl", tmp_path / "m.json"
+    cases = [
+        (["estimate", str(log), "--out", str(folder), "--events", str(events),
+          "--metrics", str(metrics)], "it is a folder"),
+        (["estimate", str(log), "--out", str(tmp_path / "e.csv"), "--events",
+          str(tmp_path / "ev.txt")], "must end in .jsonl or .csv"),
+        (["estimate", str(log), "--out", str(tmp_path / "e.csv"), "--metrics",
+          str(tmp_path / "e.csv")], "the same file"),
+        (["detect", str(est), "--out", str(folder), "--log", str(log), "--metrics",
+          str(metrics)], "it is a folder"),
+        (["detect", str(est), "--out", str(tmp_path / "d"), "--log", str(log)],
+         "must end in .jsonl or .csv"),
+    ]
+    for argv, message in cases:
+        assert main(argv) == 1, argv
+        err = _error(capsys)
+        assert message in err and ".tmp" not in err, (argv, err)
+        assert not events.exists() and not metrics.exists()
+        assert not (tmp_path / "e.csv").exists()
+    assert not list(tmp_path.glob(".*tmp*"))  # no temporary file left behind

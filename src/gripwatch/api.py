@@ -35,6 +35,11 @@ def _check_table_suffix(path: Path) -> None:
         raise ValueError(f"{path}: output must end in .csv or .parquet")
 
 
+def _check_events_suffix(path: str | Path | None) -> None:
+    if path is not None and Path(path).suffix.lower() not in (".jsonl", ".csv"):
+        raise ValueError(f"{path}: an event log must end in .jsonl or .csv")
+
+
 def simulate_to_file(out: str | Path, maneuver: str | None = None,
                      scenario: str | Path | None = None,
                      inputs: str | Path | None = None, mu: float = 0.8,
@@ -101,12 +106,14 @@ def estimate_one(log_path: str | Path, out: str | Path, vehicle: Vehicle | str |
     The outputs are written together once all are computed: if any cannot be, none is.
     """
     from gripwatch.estimation import estimate
-    from gripwatch.io import atomic_outputs, read_log, write_json, write_table
+    from gripwatch.io import atomic_outputs, check_outputs, read_log, write_json, write_table
 
     out = Path(out)
     _check_table_suffix(out)
+    _check_events_suffix(events)
     if thresholds is not None and events is None:
         raise ValueError("thresholds are the detector's: give an event log (--events) too")
+    check_outputs([out, events, metrics])  # before the work, not after it
     car = _vehicle(vehicle)
     log = read_log(log_path, mapping=mapping)
     result = estimate(log, car, sensors=sensors)
@@ -218,10 +225,19 @@ def detect_file(estimate_path: str | Path, out: str | Path, thresholds=None, veh
     are computed.
     """
     from gripwatch.detection.detector import format_scores
-    from gripwatch.io import atomic_outputs, check_same_samples, read_estimate, read_log, write_json
+    from gripwatch.io import (
+        atomic_outputs,
+        check_outputs,
+        check_same_samples,
+        read_estimate,
+        read_log,
+        write_json,
+    )
 
     if metrics is not None and log is None:
         raise ValueError("the scores need the sensor log with the truth: give --log too")
+    _check_events_suffix(out)
+    check_outputs([out, metrics])
     car = _vehicle(vehicle)
     frame = read_estimate(estimate_path)
     scores = None

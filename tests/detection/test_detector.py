@@ -171,12 +171,18 @@ def test_streaming_equals_batch(ramp_steer_log, estimate_factory):
     det = D.Detector(th)
     streamed = []
     seen_active = False
+    active_roll_sides = set()
     for _, row in frame.iterrows():
         streamed.extend(det.update(row))
-        seen_active |= bool(det.active())
+        active = det.active()
+        seen_active |= bool(active)
+        active_roll_sides |= {e.side for e in active if e.kind == "rollover_risk"}
     streamed.extend(det.finish())
     assert seen_active
     assert sorted(streamed, key=D._sort_key) == batch
+    # the lamp shows the side too: the load went to the right, the left wheels unload
+    assert active_roll_sides == {"left"}
+    assert {e.side for e in batch if e.kind == "rollover_risk"} == {"left"}
 
 
 def test_score_events_counts_and_lead_time():
@@ -298,6 +304,12 @@ def test_severity_and_limit_time_survive_the_event_log(tmp_path, estimate_factor
     cautious = D.detect(estimate_factory(t, utilization=_fl_only(u)), D.load_thresholds())
     assert "of the friction it can count on (its estimate less 1.5 sigma, at least 0.4)" in \
         cautious[0].message
+    # a message of the version before the side was named reads back too
+    old = D.event_from_record({"t_start": 1.0, "t_end": 2.0, "kind": "rollover_risk",
+                               "wheel": None, "peak": 0.95, "message":
+                               "rollover risk: |LTR| up to 0.95 from 1.00 s to 2.00 s, "
+                               "|LTR| past 0.9 from 1.50 s"})
+    assert (old.severity, old.t_limit, old.side) == ("limit", 1.5, "")
     # another tool's message: severity unknown, not a guess
     other = D.event_from_record({"t_start": 1.0, "t_end": 2.0, "kind": "friction_limit",
                                  "wheel": "fl", "peak": 0.99, "message": "slip!"})

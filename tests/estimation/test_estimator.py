@@ -326,3 +326,37 @@ def test_reference_ramp_steer_ends_with_every_wheel_s_peak_friction_within_0_1()
         error = last[f"mu_{w}"] - log[f"true_mu_{w}"].iloc[-1]
         assert abs(error) < 0.1, (w, last[f"mu_{w}"])
         assert abs(error) < 2.0 * last[f"mu_{w}_std"], (w, last[f"mu_{w}_std"])
+
+
+def test_a_restart_after_a_gap_keeps_what_belongs_to_the_car_and_streams_the_same():
+    """A logger pause of 100 s: the motion restarts from the sample after it; the rolling
+    radii, sensor biases and cornering stiffness the filter learnt carry on, and the
+    streaming estimator does exactly what the batch does."""
+    import warnings
+
+    from gripwatch.simulation import perturbed_vehicle, simulate
+
+    nominal = load_vehicle()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = simulate("lane-change", mu=0.8, vehicle=perturbed_vehicle(nominal), seed=2)
+    k = 400  # 4 s in, after the first steer: the filter has learnt something
+    log.loc[k:, "t"] += 100.0
+    with pytest.warns(UserWarning, match="the filter restarts"):
+        result = estimate(log, nominal)
+    est = result.frame
+    assert result.info["restarts"] == [pytest.approx(log["t"].iloc[k - 1])]
+    for col in ("radius_fl", "radius_rr", "cornering_stiffness", "cornering_stiffness_std"):
+        before, after = est[col].iloc[k - 1], est[col].iloc[k]
+        assert abs(after - before) < 1e-3 * abs(before), col  # kept, not the prior
+    assert est["cornering_stiffness"].iloc[k] != pytest.approx(est["cornering_stiffness"].iloc[0])
+    # the motion restarts from the sample: speed from the log, sideslip from zero
+    assert est["vx"].iloc[k] == pytest.approx(log["speed"].iloc[k], abs=0.3)
+    stream = Estimator(nominal, columns=list(log.columns))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rows = [stream.step(r) for r in log.to_dict("records")]
+    for col in ("vx", "vy", "fy_fl", "fz_rr", "mu_fl", "radius_fl"):
+        np.testing.assert_allclose([r[col] for r in rows], est[col].to_numpy(), rtol=1e-9,
+                                   atol=1e-9, err_msg=col)
+    assert stream.restarts == result.info["restarts"]

@@ -16,6 +16,7 @@ from io_helpers import synthetic_frame
 from gripwatch.io import (
     LogFormatError,
     atomic_output,
+    atomic_outputs,
     read_log,
     read_table,
     validate_frame,
@@ -445,3 +446,27 @@ def test_data_is_an_alias_of_frame(frame):
     log = validate_frame(frame)
     assert log.data is log.frame
     assert "omega_fl" in log and "gear" not in log and log.has("ax")
+
+
+def test_several_outputs_are_written_together_or_not_at_all(tmp_path):
+    est, events, metrics = tmp_path / "est.csv", tmp_path / "ev.jsonl", tmp_path / "m.json"
+    with atomic_outputs([est, None, metrics]) as (a, b, c):
+        assert b is None
+        a.write_text("t\n0\n")
+        c.write_text("{}")
+        assert not est.exists() and not metrics.exists()
+    assert est.exists() and metrics.exists()
+    est.unlink()
+    metrics.unlink()
+    # the first output's rename fails (a folder appeared there after the check): the others
+    # are not renamed either, and no temporary file stays
+    with pytest.raises(OSError, match=f"cannot write {est}"), \
+            atomic_outputs([est, events, metrics]) as (a, b, c):
+        for tmp in (a, b, c):
+            tmp.write_text("x")
+        est.mkdir()
+    assert not events.exists() and not metrics.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["est.csv"]
+    # refused before any temporary file is made
+    with pytest.raises(ValueError, match="same file"), atomic_outputs([events, events]):
+        pass

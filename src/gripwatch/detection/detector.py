@@ -82,7 +82,8 @@ class Event:
 # the limit clause that :func:`_message` appends to a friction or rollover message
 _LIMIT_CLAUSE = re.compile(r", (?:at the limit|\|LTR\| past \S+) from (-?\d+(?:\.\d+)?) s$")
 # how :func:`_message` starts these two kinds' messages
-_OWN_MESSAGE = {"friction_limit": " tire used up to ", "rollover_risk": "rollover risk "}
+# ("rollover risk: ..." before the side was named: read back too)
+_OWN_MESSAGE = {"friction_limit": " tire used up to ", "rollover_risk": "rollover risk"}
 _SIDE_CLAUSE = re.compile(r"^rollover risk \((left|right) wheels unloading\)")
 
 
@@ -245,15 +246,21 @@ def _message(kind: str, wheel: str, peak: float, severity: str, t0: float, t1: f
     return f"{kind} {where} {span}"
 
 
+def _side(ch: _Channel, ltr_at_peak: float) -> str:
+    """The side whose wheels unload in a rollover risk (LTR > 0: the right side carries the
+    load, the left unloads); ``""`` for other kinds, or an LTR of 0 or NaN."""
+    if ch.kind != "rollover_risk":
+        return ""
+    return "left" if ltr_at_peak > 0.0 else "right" if ltr_at_peak < 0.0 else ""
+
+
 def _episodes_to_events(ch: _Channel, episodes: np.ndarray, th: Thresholds) -> list[Event]:
     events = []
     for t0, t1, tl, peak, aux in episodes:
         if t1 - t0 < ch.min_duration:
             continue
         severity = "warning" if math.isnan(tl) else "limit"
-        side = ""
-        if ch.kind == "rollover_risk":  # LTR > 0: the right side carries it, the left unloads
-            side = "left" if aux > 0.0 else "right" if aux < 0.0 else ""
+        side = _side(ch, aux)
         events.append(Event(float(t0), float(t1), ch.kind, ch.wheel, float(peak),
                             _message(ch.kind, ch.wheel, peak, severity, t0, t1, tl, th,
                                      side),
@@ -376,10 +383,11 @@ class Detector:
         for ch, s in zip(self._last, self._states, strict=True):
             if s[0] != 0.0:
                 sev = "warning" if math.isnan(s[2]) else "limit"
+                side = _side(ch, s[6])
                 out.append(Event(float(s[1]), self._t_last, ch.kind, ch.wheel, float(s[3]),
                                  _message(ch.kind, ch.wheel, s[3], sev, s[1], self._t_last,
-                                          s[2], self.thresholds), sev,
-                                 None if math.isnan(s[2]) else float(s[2])))
+                                          s[2], self.thresholds, side), sev,
+                                 None if math.isnan(s[2]) else float(s[2]), side))
         return sorted(out, key=_sort_key)
 
     def finish(self) -> list[Event]:

@@ -70,6 +70,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -135,8 +136,9 @@ class EstimatorTuning:
             not in seconds) restarts the filter at the sample after it, from that sample as
             at a log's start: the car's motion over the gap is unknown, and sub-stepping
             across it would cost time in proportion to the gap (a 10^4 s gap: 10^6 steps).
-            The friction, mass and radius estimates carry on; the peak friction's
-            posterior widens over the gap as over any time without evidence.
+            The friction and mass estimates carry on, as do the filter's rolling radii,
+            sensor biases and cornering stiffness; the peak friction's posterior widens
+            over the gap as over any time without evidence.
         rls_time_constant: s, memory of the friction-in-use RLS (lambda = exp(-dt/tau)).
         rls_p0: initial RLS covariance (1/N^2).
         rls_p_max: bound of the RLS covariance (against wind-up).
@@ -790,6 +792,11 @@ class _Outputs:
         return out
 
 
+_KEPT_OVER_A_GAP = np.array([*range(S.RADIUS_FL, S.RADIUS_RR + 1),
+                             *range(S.BIAS_YAW_RATE, S.CORNERING_STIFFNESS + 1)])
+"""States that a restart after a gap keeps: the car's and the sensors', not the motion's."""
+
+
 class Estimator:
     """Streaming estimator: one sample in, one row of the estimate log out.
 
@@ -887,11 +894,24 @@ class Estimator:
                                              self.p)
 
     def _restart(self, sample) -> None:
-        """After a gap longer than ``tuning.max_gap``: the filter's states and covariance
-        start afresh from this sample; the friction, mass and radius estimates carry on."""
+        """After a gap longer than ``tuning.max_gap``: the filter's motion states (speeds,
+        attitude, wheel spins, tire forces) start afresh from this sample; what belongs to
+        the car and its sensors carries on with its covariance (rolling radii, sensor
+        biases, cornering stiffness), as do the friction and mass estimates."""
+        kept = _KEPT_OVER_A_GAP
+        x_old, cov_old = self.x.copy(), self.cov.copy()
         self._start(sample)
+        self.x[kept] = x_old[kept]
+        block = cov_old[np.ix_(kept, kept)]
+        self.cov[kept, :] = 0.0
+        self.cov[:, kept] = 0.0
+        self.cov[np.ix_(kept, kept)] = block
         self.clock[K_STARTED] = -1.0  # no prediction across the gap (run_kernel)
         self.restarts.append(float(self.clock[K_T_PREV]))
+        if len(self.restarts) == 1:
+            warnings.warn(f"a gap of more than {self.tuning.max_gap:g} s after t = "
+                          f"{self.restarts[0]:.6g} s: the filter restarts (is t in seconds?)",
+                          stacklevel=3)
 
     def _run(self, k0, k1, t, z, u, out: _Outputs) -> None:
         run_kernel(
@@ -1013,7 +1033,8 @@ def estimate(log, vehicle=None, sensors: str = "standard",
     z = ekf.measurement_vector(frame)
     u = ekf.input_vector(frame, est.u_mask)
     out = _Outputs(n)
-    typical = float(np.median(np.diff(t))) if n > 1 else 0.0
+    # a handful of samples far apart may be a real log; many are a time column in ms
+    typical = float(np.median(np.diff(t))) if n >= 10 else 0.0
     if typical > est.tuning.max_gap:
         raise ValueError(
             f"{slog.source}: column 't': the median interval between samples is "

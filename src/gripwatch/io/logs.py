@@ -74,7 +74,6 @@ import os
 import re
 import tempfile
 import tomllib
-import warnings
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -378,31 +377,20 @@ def _validate(df: pd.DataFrame, source: str, scale: Mapping[str, float] | None) 
 
     converted: dict[str, np.ndarray] = {TIME.name: t}
     dropouts: dict[str, int] = {}
-    unusable_truth: list[str] = []
     for name in df.columns:
         if name == TIME.name or name not in SENSOR_LOG_COLUMNS:
             continue
-        try:
-            arr = _as_float(df[name], name, source, t)
-            if name in scale:
-                arr = arr * scale[name]
-            _check_bounds(arr, name, source, t)
-        except LogFormatError as exc:
-            if not name.startswith(TRUTH_PREFIX):
-                raise
-            # ground truth is for the evaluation only (the spec): a bad column of it costs
-            # that column, not the estimate
-            warnings.warn(f"{exc}; the column is left out (ground truth, used only to "
-                          "evaluate)", stacklevel=3)
-            unusable_truth.append(name)
-            continue
+        arr = _as_float(df[name], name, source, t)
+        if name in scale:
+            arr = arr * scale[name]
+        _check_bounds(arr, name, source, t)
         converted[name] = arr
         if name in SENSOR_COLUMN_NAMES:
             dropouts[name] = int(np.count_nonzero(np.isnan(arr)))
 
     # A shallow copy (copy-on-write): only the columns that needed converting are replaced,
     # so a frame that is already float64 costs no copy.
-    data = df.drop(columns=unusable_truth) if unusable_truth else df.copy(deep=False)
+    data = df.copy(deep=False)
     if not data.index.equals(pd.RangeIndex(len(data))):
         data.index = pd.RangeIndex(len(data))
     for c, arr in converted.items():
@@ -733,20 +721,52 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
             os.fsync(fh.fileno())
         mode = 0o666 & ~_umask()
         os.chmod(tmp, mode)  # mkstemp makes 0600; give the file ordinary permissions
-        os.replace(tmp, target)
+        try:
+            os.replace(tmp, target)
+        except OSError as exc:  # name the file asked for, not the temporary one
+            raise OSError(exc.errno, f"cannot write {target}: {exc.strerror}") from None
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
 
 
+def check_outputs(paths: Iterable[str | os.PathLike | None]) -> None:
+    """Refuse, before any work, outputs that cannot be written: a target that is a folder,
+    a folder that is a file, or one file named for two outputs (``None``: not wanted)."""
+    seen: dict[Path, Path] = {}
+    for p in paths:
+        if p is None:
+            continue
+        path = Path(p)
+        if path.is_dir():
+            raise IsADirectoryError(f"cannot write {path}: it is a folder")
+        for parent in path.parents:
+            if parent.exists():
+                if not parent.is_dir():
+                    raise NotADirectoryError(f"cannot write {path}: {parent} is a file")
+                break
+        key = path.resolve()
+        if key in seen:
+            raise ValueError(f"{seen[key]} and {path} name the same file for two outputs")
+        seen[key] = path
+
+
 @contextlib.contextmanager
 def atomic_outputs(paths: Iterable[str | os.PathLike | None]) -> Iterator[list[Path | None]]:
     """:func:`atomic_output` for several files written together: a temporary path for each
     (``None`` for a ``None``), renamed over their targets only once the block has written
-    them all; if it raises, none of the targets is touched."""
+    them all, the first first; if the block or that first rename fails, none of the targets
+    is touched. Call :func:`check_outputs` before the work, so that a later rename failing
+    is as unlikely as it can be made."""
+    paths = list(paths)
+    check_outputs(paths)
     with contextlib.ExitStack() as stack:
-        yield [None if p is None else stack.enter_context(atomic_output(p)) for p in paths]
+        # entered last to first: the stack renames in reverse, so the first goes first,
+        # and if its rename fails the others are deleted unrenamed
+        tmps = [None if p is None else stack.enter_context(atomic_output(p))
+                for p in reversed(paths)]
+        yield tmps[::-1]
 
 
 def _umask() -> int:
