@@ -213,3 +213,27 @@ def test_outputs_that_cannot_all_be_written_are_refused_before_the_work(files, t
         assert not events.exists() and not metrics.exists()
         assert not (tmp_path / "e.csv").exists()
     assert not list(tmp_path.glob(".*tmp*"))  # no temporary file left behind
+
+
+def test_sigterm_takes_the_way_out_of_ctrl_c(monkeypatch, capsys):
+    """timeout, CI and schedulers stop a run with SIGTERM: it unwinds as Ctrl-C does (a
+    sweep's worker pool shut down, its temporary files removed), exit 143."""
+    import signal
+
+    import gripwatch.cli as cli
+
+    unwound = []
+
+    def long_command(args):
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5.0)
+            return 0
+        finally:
+            unwound.append(True)
+
+    monkeypatch.setitem(cli.COMMANDS, "params", long_command)
+    before = signal.getsignal(signal.SIGTERM)
+    assert main(["params", "show"]) == 143
+    assert unwound == [True] and "terminated" in _error(capsys)
+    assert signal.getsignal(signal.SIGTERM) is before  # restored for the caller

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -21,6 +23,14 @@ MANEUVER_NAMES = ("ramp-steer", "step-steer", "sine-dwell", "lane-change", "brak
 
 class CommandError(Exception):
     """A failure with a message for the user (bad input, unreadable file)."""
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C's KeyboardInterrupt would be, to take the same way out."""
+
+
+def _raise_terminated(signum, frame):
+    raise _Terminated()
 
 
 def _number(text: str, *, positive: bool) -> float:
@@ -191,7 +201,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from gripwatch.study import run_study
 
-    print(run_study(args.study, out=args.out, workers=args.workers, scheduler=args.scheduler))
+    summary = run_study(args.study, out=args.out, workers=args.workers,
+                        scheduler=args.scheduler)
+    print(summary)
+    failed = getattr(summary, "failed", 0)
+    if failed:
+        print(f"gripwatch sweep: error: {failed} run(s) failed (see the summary and the "
+              "results' error column)", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -213,15 +230,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse exits on --help and on usage errors
         return int(exc.code or 0)
+    # SIGTERM (timeout, CI, a scheduler) shuts down as Ctrl-C does: worker pools, temporary
+    # files and half-written outputs are cleaned up on the way out
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         return COMMANDS[args.command](args)
     except (CommandError, ValueError, FileNotFoundError, ImportError, OSError) as exc:
         # ValueError covers the library's file errors (vehicle, log, scenario, thresholds).
         print(f"gripwatch {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    except _Terminated:
+        print(f"gripwatch {args.command}: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print(f"gripwatch {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -10,6 +10,7 @@ import pytest
 from study_helpers import TINY_STUDY, reproducible, write_study
 
 import gripwatch.simulation
+from gripwatch.cli import main
 from gripwatch.study import load_study, read_results, run_study
 from gripwatch.study import sweep as sweep_module
 
@@ -171,7 +172,7 @@ def test_another_study_does_not_resume_from_these_results(serial_run, tmp_path):
     run_study(path, out, workers=1, progress=False, figures=False)
     other = write_study(tmp_path, TINY_STUDY.replace("mu = [0.5, 0.9]", "mu = [0.5, 0.8]"),
                         "other.toml")
-    with pytest.raises(RuntimeError, match="different study"):
+    with pytest.raises(ValueError, match="different study"):
         run_study(other, out, workers=1, progress=False, figures=False)
 
 
@@ -211,7 +212,19 @@ def test_a_study_where_every_run_fails_still_reports(tmp_path, monkeypatch):
                      figures=False)
     frame = read_results(tmp_path / "out")
     assert len(frame) == 8 and (frame["error"] == "RuntimeError: no simulator today").all()
-    assert "8 runs failed" in text
+    assert "8 runs failed" in text and text.failed == 8
+    # the command line says so in its exit status (it was 0): scripts and CI can tell
+    assert main(["sweep", str(write_study(tmp_path)), "--out", str(tmp_path / "out2"),
+                 "--workers", "1"]) == 1
+
+
+def test_a_folder_of_another_study_is_a_plain_error(tmp_path, capsys, serial_run):
+    _, first_out, _ = serial_run
+    other = TINY_STUDY.replace("runs = 2", "runs = 3")
+    assert main(["sweep", str(write_study(tmp_path, other)), "--out", str(first_out),
+                 "--workers", "1"]) == 1
+    err = capsys.readouterr().err
+    assert "holds the results of a different study" in err and "Traceback" not in err
 
 
 def test_sensor_sets_are_compared_on_the_same_logs(tmp_path):

@@ -333,7 +333,7 @@ def _check_manifest(out: Path, study: Study, digest: str) -> None:
         except (OSError, ValueError):
             old = {}
         if old.get("digest") != digest:
-            raise RuntimeError(
+            raise ValueError(
                 f"{out} holds the results of a different study (digest"
                 f" {str(old.get('digest'))[:12]}, this one {digest[:12]}); give another"
                 " --out or delete that folder")
@@ -364,7 +364,8 @@ def tire_text_of(vehicle) -> str:
 def run_study(study_path: str | Path, out: str | Path, workers: int | None = None,
               scheduler: str | None = None, progress: bool = True, figures: bool = True) -> str:
     """Run (or resume) the study of ``study_path`` (a file or a :class:`Study`) into the
-    folder ``out``; returns a printable summary.
+    folder ``out``; returns a printable summary (a :class:`gripwatch.api.RunSummary`, whose
+    ``failed`` counts the runs that failed: the command line then exits 1).
 
     ``workers``: local processes (default: every core; 1: this process); ``scheduler``:
     the address ``tcp://HOST:PORT`` of a running Dask scheduler to run on instead;
@@ -413,7 +414,11 @@ def run_study(study_path: str | Path, out: str | Path, workers: int | None = Non
 
     with atomic_output(out / SUMMARY_FILE) as tmp:
         tmp.write_text(text + "\n", encoding="utf-8")
-    return text
+    from gripwatch.api import RunSummary
+
+    summary = RunSummary(text)
+    summary.failed = int((frame["error"] != "").sum())
+    return summary
 
 
 def read_results(out: str | Path) -> pd.DataFrame:
