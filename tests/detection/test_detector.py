@@ -361,3 +361,26 @@ def test_hold_merges_bursts_with_a_short_lull(estimate_factory):
     assert one.t_limit == pytest.approx(1.0) and one.peak == pytest.approx(0.97)
     # a lull longer than the hold still splits
     assert len(D.detect(frame, SPEC.replace(friction={"hold": 0.25}))) == 2
+
+
+def test_the_detector_refuses_an_estimate_it_cannot_read_whole(estimate_factory):
+    """Without fz_fl every wheel's lift went unjudged (the margins fall back to NaN), and a
+    NaN or backward t ended or dropped open episodes silently."""
+    t = np.arange(0.0, 1.0, DT)
+    u = np.full(t.size, 0.3)
+    u[5:15] = 0.97  # an episode open when the bad samples come
+    frame = estimate_factory(t, utilization=_fl_only(u))
+    with pytest.raises(ValueError, match="'fz_fl'"):
+        D.detect(frame.drop(columns="fz_fl"))
+    det = D.Detector(SPEC)
+    rows = frame.to_dict("records")
+    with pytest.raises(ValueError, match="'mu_rr'"):
+        det.update({k: v for k, v in rows[0].items() if k != "mu_rr"})
+    for row in rows[:10]:
+        det.update(row)
+    for bad_t in (float("nan"), rows[5]["t"], rows[9]["t"]):
+        with pytest.raises(ValueError, match="'t'|does not increase"):
+            det.update(rows[10] | {"t": bad_t})
+    det.update(rows[10])  # the refused samples left the state as it was
+    assert [e.kind for e in det.active()] == ["friction_limit"]
+    assert det.finish() == D.detect(frame.iloc[:11], SPEC)

@@ -123,6 +123,13 @@ def test_mdf4_mapping_errors(tmp_path):
     # steer left in degrees (2..10 deg) reads as 2..10 rad: refused by the bounds
     with pytest.raises(LogFormatError, match="column 'steer': value .* outside"):
         read_log(path, mapping=tmp_path / "unscaled.toml")
+    # a unit of another kind (a speed "in deg/s" read as 1.3 m/s for 20 m/s) is refused
+    wrong = MAPPING.replace('speed = "km/h"', 'speed = "deg/s"')
+    assert wrong != MAPPING
+    (tmp_path / "wrong.toml").write_text(wrong)
+    with pytest.raises(LogFormatError, match="speed: 'deg/s' converts to rad/s, but 'speed' "
+                                             "is in m/s"):
+        read_log(path, mapping=tmp_path / "wrong.toml")
 
 
 def test_missing_asammdf_says_how_to_install(tmp_path, monkeypatch):

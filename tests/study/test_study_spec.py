@@ -79,6 +79,21 @@ def test_bad_values_are_named():
     _refused(data, "[maneuver_options.brake]", "not one of")
 
 
+@pytest.mark.parametrize("key, value, why", [
+    ("hold", -4.0, "outside"),        # every run failed with an IndexError
+    ("rise_time", 0.0, "outside"),    # every run diverged
+    ("speed", -10.0, "outside"),      # ran silently
+    ("angle", 30.0, "outside"),       # 30 rad of steer, ran silently
+    ("speed", True, "finite number"),  # read as 1 m/s
+    ("angle", float("nan"), "finite number"),
+])
+def test_impossible_maneuver_options_are_refused_when_read(key, value, why):
+    data = _base()
+    data["study"]["maneuvers"] = ["step-steer"]
+    data["maneuver_options"] = {"step-steer": {key: value}}
+    _refused(data, f"[maneuver_options.step-steer] {key}", why)
+
+
 def test_distribution_errors_are_named():
     def with_mass(spec):
         data = _base()

@@ -39,6 +39,7 @@ from gripwatch.detection.margins import (
     truth_columns,
 )
 from gripwatch.detection.thresholds import Thresholds, load_thresholds, load_truth_thresholds
+from gripwatch.io.columns import ESTIMATE_REQUIRED
 from gripwatch.wheels import WHEEL_NAMES
 
 KINDS: tuple[str, ...] = ("friction_limit", "wheel_lift", "rollover_risk", "low_friction")
@@ -300,7 +301,18 @@ def detect(estimate_frame, thresholds: Thresholds | None = None,
     wheel-lift reference; by default each sample's mean wheel load ``sum(Fz) / 4``.
     """
     th = thresholds or load_thresholds()
-    return _run(as_columns(estimate_frame), th, static_loads)
+    cols = as_columns(estimate_frame)
+    _check_estimate_columns(cols)
+    return _run(cols, th, static_loads)
+
+
+def _check_estimate_columns(cols: Mapping) -> None:
+    """Refuse an estimate without a column the detector reads: without ``mu_fl``, say, it
+    would judge no wheel's friction at all (the margins fall back to NaN)."""
+    missing = [c for c in ESTIMATE_REQUIRED if c not in cols]
+    if missing:
+        raise ValueError(f"the estimate lacks column {missing[0]!r}, which the detector "
+                         "reads (or it is not numeric)")
 
 
 def true_events(log_frame, thresholds: Thresholds | None = None,
@@ -357,8 +369,18 @@ class Detector:
         self._t_last = math.nan
 
     def update(self, row: Mapping[str, float]) -> list[Event]:
-        """Feed one sample; returns the events that ended at it."""
+        """Feed one sample; returns the events that ended at it.
+
+        Refuses (``ValueError``) a sample without a column the detector reads, and a ``t``
+        that is not finite or does not increase; the detector's state is then unchanged.
+        """
         cols = as_columns(dict(row.items()) if hasattr(row, "items") else row)
+        _check_estimate_columns(cols)
+        t = float(cols["t"][-1])
+        if not math.isfinite(t):
+            raise ValueError(f"sample has no finite 't' ({t})")
+        if not t > self._t_last and math.isfinite(self._t_last):
+            raise ValueError(f"t = {t} does not increase (previous {self._t_last})")
         m = compute_margins(cols, self.thresholds, self.static_loads, self._margin_state)
         channels = _channels(m, self.thresholds)
         if self._states is None:

@@ -196,6 +196,11 @@ ESTIMATE_COLUMNS: MappingProxyType[str, Column] = MappingProxyType(
 )
 """Every column the estimate log may hold, by name."""
 
+ESTIMATE_REQUIRED: tuple[str, ...] = (
+    TIME.name, "vx", *(f"{q}_{w}" for q in ("fx", "fy", "fz", "mu") for w in WHEEL_NAMES))
+"""The estimate-log columns the detector and the report cannot do without (the LTR, the
+friction in use and the utilization follow from them where a log lacks them)."""
+
 
 # --- event log ---------------------------------------------------------------------------------
 EVENT_FIELD_COLUMNS: tuple[Column, ...] = (
@@ -235,3 +240,9 @@ UNIT_FACTORS: MappingProxyType[str, float] = MappingProxyType(
     }
 )
 """Multiplicative factors to SI, by the unit name a mapping file may give instead of a number."""
+
+UNIT_SI: MappingProxyType[str, str] = MappingProxyType(
+    {"km/h": "m/s", "mph": "m/s", "deg": "rad", "deg/s": "rad/s", "rpm": "rad/s",
+     "g": "m/s^2", "kN": "N", "kN m": "N m", "ms": "s", "us": "s"}
+)
+"""The SI unit each of :data:`UNIT_FACTORS` converts to: a column takes only its own kind."""

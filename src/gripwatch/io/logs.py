@@ -89,6 +89,7 @@ import pyarrow.parquet as pq
 from gripwatch.io.columns import (
     DEFAULTS,
     ESTIMATE_COLUMNS,
+    ESTIMATE_REQUIRED,
     EVENT_FIELDS,
     EVENT_KINDS,
     OPTIONAL_COLUMNS,
@@ -98,6 +99,7 @@ from gripwatch.io.columns import (
     TIME,
     TRUTH_PREFIX,
     UNIT_FACTORS,
+    UNIT_SI,
 )
 from gripwatch.wheels import WHEEL_NAMES
 
@@ -259,6 +261,11 @@ def load_mapping(mapping: str | os.PathLike | Mapping[str, Any]) -> ChannelMappi
                                      f"{sorted(UNIT_FACTORS)} or a number", source=where,
                                      column=key)
             factor = UNIT_FACTORS[value]
+            column = SENSOR_LOG_COLUMNS.get(key, TIME if key == TIME.name else None)
+            if column is not None and UNIT_SI[value] != column.unit:
+                raise LogFormatError(f"[scale] {key}: {value!r} converts to {UNIT_SI[value]},"
+                                     f" but {key!r} is in {column.unit}", source=where,
+                                     column=key)
         elif isinstance(value, (int, float)) and not isinstance(value, bool):
             factor = float(value)
         else:
@@ -619,12 +626,6 @@ def read_table(path: str | os.PathLike) -> pd.DataFrame:
         return _read_parquet(path, source)
     raise LogFormatError(f"unknown table format {suffix!r}: expected .csv or .parquet",
                          source=str(path))
-
-
-ESTIMATE_REQUIRED: tuple[str, ...] = (
-    TIME.name, "vx", "ltr",
-    *(f"{q}_{w}" for q in ("fx", "fy", "fz", "mu") for w in WHEEL_NAMES))
-"""The estimate-log columns the detector and the report cannot do without."""
 
 
 def read_estimate(path: str | os.PathLike) -> pd.DataFrame:

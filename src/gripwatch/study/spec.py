@@ -240,8 +240,28 @@ def _distribution(name: str, spec: Any) -> Distribution:
     return Distribution(kind=kind, **values)
 
 
+# Physical ranges of the maneuver builders' options (scenarios/maneuvers.py), SI: speeds
+# m/s, times s, road-wheel angles rad, rates rad/s, accelerations m/s^2, lengths m, torques
+# N m. Outside them a run cannot mean anything (a negative hold, a 30 rad steer) or the
+# simulation cannot follow (a zero rise time is a steering jump).
+_OPTION_RANGES: dict[str, tuple[float, float]] = {
+    "speed": (0.5, 100.0), "final_speed": (0.0, 100.0),
+    "duration": (0.1, 7200.0), "hold": (0.0, 600.0), "start": (0.0, 600.0),
+    "after": (0.0, 600.0), "run_in": (0.0, 1000.0), "circle_time": (0.0, 600.0),
+    "dwell": (0.0, 60.0), "rise_time": (0.01, 60.0),
+    "rate": (1e-4, 1.0), "angle": (-1.0, 1.0), "amplitude": (-1.0, 1.0),
+    "steer_at_0_3g": (-1.0, 1.0), "max_steer": (0.0, 1.0),
+    "scale": (0.01, 20.0), "frequency": (0.01, 10.0),
+    "deceleration": (0.01, 30.0), "lateral_acceleration": (0.01, 30.0),
+    "radius": (1.0, 1.0e4), "vehicle_width": (0.5, 5.0), "wheelbase": (0.5, 10.0),
+    "understeer_gradient": (-0.1, 0.1),
+    "brake_torque_front": (0.0, 2.0e4), "brake_torque_rear": (0.0, 2.0e4),
+}
+
+
 def _maneuver_options(table: Any, maneuvers: tuple[str, ...]) -> dict[str, dict[str, Any]]:
     from gripwatch.scenarios.maneuvers import MANEUVERS
+    from gripwatch.scenarios.road import Road
 
     if not isinstance(table, Mapping):
         raise StudyFileError("[maneuver_options] must be a table of tables")
@@ -257,9 +277,18 @@ def _maneuver_options(table: Any, maneuvers: tuple[str, ...]) -> dict[str, dict[
         allowed = [p for p in params if p != "road"]
         _unknown(where, options, allowed)
         for key, value in options.items():
-            if not (_is_number(value) or isinstance(value, bool)):
-                raise StudyFileError(f"{where} {key} must be a number or a boolean,"
-                                     f" got {value!r}")
+            # every builder option is a quantity: a boolean (true read as 1 m/s) is not
+            if isinstance(value, bool) or not _is_number(value) or not math.isfinite(value):
+                raise StudyFileError(f"{where} {key} must be a finite number, got {value!r}")
+            lo, hi = _OPTION_RANGES.get(key, (-math.inf, math.inf))
+            if not lo <= value <= hi:
+                raise StudyFileError(f"{where} {key} = {value!r} is outside {lo:g} .. {hi:g}"
+                                     " (SI units)")
+        try:  # the builder itself: what it refuses or cannot build is the file's error
+            MANEUVERS[name](Road.uniform(0.8), **options)
+        except (ValueError, IndexError, ZeroDivisionError) as exc:
+            raise StudyFileError(f"{where}: the maneuver cannot be built with these options:"
+                                 f" {exc}") from None
         out[name] = dict(options)
     return out
 
