@@ -247,3 +247,17 @@ def test_sensor_sets_are_compared_on_the_same_logs(tmp_path):
         # ... estimated with two sensor sets
         assert pair["metrics.quantities.vx.rmse"].nunique() == 2
     assert "sensors" in out_text
+
+
+def test_results_of_another_gripwatch_version_are_not_resumed(serial_run, tmp_path, capsys):
+    import json
+    import shutil
+
+    path, first_out, _ = serial_run
+    out = tmp_path / "old"
+    shutil.copytree(first_out, out)
+    manifest = json.loads((out / "study.json").read_text())
+    manifest["gripwatch"] = "0.0.0-old"
+    (out / "study.json").write_text(json.dumps(manifest))
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 1
+    assert "gripwatch 0.0.0-old" in capsys.readouterr().err

@@ -337,6 +337,13 @@ def _check_manifest(out: Path, study: Study, digest: str) -> None:
                 f"{out} holds the results of a different study (digest"
                 f" {str(old.get('digest'))[:12]}, this one {digest[:12]}); give another"
                 " --out or delete that folder")
+        from gripwatch import __version__
+
+        if old.get("gripwatch") != __version__:
+            # the chunks on disk came from other code: one table would mix two versions
+            raise ValueError(
+                f"{out} holds results of gripwatch {old.get('gripwatch')}, this is "
+                f"{__version__}; give another --out or delete that folder to run it afresh")
         return
     write_json(_manifest(study, digest), path)
 
