@@ -239,8 +239,8 @@ def _message(kind: str, wheel: str, peak: float, severity: str, t0: float, t1: f
     if kind == "rollover_risk":
         lim = f", |LTR| past {th.rollover.limit:g} from {t_limit:.2f} s" \
             if severity == "limit" else ""
-        return (f"rollover risk ({side or 'no'} wheels unloading): |LTR| up to {peak:.2f} "
-                f"{span}{lim}")
+        which = f" ({side} wheels unloading)" if side else ""
+        return f"rollover risk{which}: |LTR| up to {peak:.2f} {span}{lim}"
     if kind == "low_friction":
         return (f"low road friction under the {where} wheel: peak friction estimate "
                 f"{peak:.2f} (confidently below {th.low_friction.threshold:g}) {span}")
