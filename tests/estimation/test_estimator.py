@@ -360,3 +360,22 @@ def test_a_restart_after_a_gap_keeps_what_belongs_to_the_car_and_streams_the_sam
         np.testing.assert_allclose([r[col] for r in rows], est[col].to_numpy(), rtol=1e-9,
                                    atol=1e-9, err_msg=col)
     assert stream.restarts == result.info["restarts"]
+
+
+def test_the_reported_rolling_radius_is_the_free_rolling_one_with_an_honest_band():
+    """The truth car's effective rolling radius (356-360 mm) is not the loaded-radius prior
+    of the filter's state (344-347 mm, never learnt: outside its band 98-100 % of the
+    time); the radius the slips use, learnt while the wheels roll free, is reported."""
+    import warnings
+
+    from gripwatch.simulation import perturbed_vehicle, simulate
+
+    nominal = load_vehicle()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = simulate("lane-change", mu=0.8, vehicle=perturbed_vehicle(nominal), seed=1)
+    est = estimate(log, nominal).frame
+    for w in ("fl", "fr", "rl", "rr"):
+        err = (est[f"radius_{w}"] - log[f"true_radius_{w}"]).to_numpy()
+        assert np.sqrt(np.mean(err ** 2)) < 0.004, w  # 1.4-2.8 mm measured
+        assert np.mean(np.abs(err) <= 2.0 * est[f"radius_{w}_std"].to_numpy()) > 0.95, w

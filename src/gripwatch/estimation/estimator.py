@@ -150,7 +150,9 @@ class EstimatorTuning:
             identified wheel's).
         free_rolling_force: |Fx| / Fz below which a wheel counts as free rolling.
         radius_time_constant: s, how fast the free-rolling radius follows the filter's.
-        radius_std: m, one-sigma of the free-rolling radius used in the slips.
+        radius_std: m, one-sigma of the free-rolling radius used in the slips. The
+            ``radius_XX`` columns report that radius once the wheel has rolled free (before,
+            the filter's), with this one-sigma and the load's effect on it.
         force_lag: s, lag of the filtered force behind the slip in a transient; the force
             rate times it is added to the force's one-sigma for the peak-friction update.
         load_split: share each axle's estimated lateral force between its wheels in
@@ -636,6 +638,17 @@ def run_kernel(
         for i in range(4):
             out_x[S.FY_FL + i, k] = fy_split[0, i]
             out_var[S.FY_FL + i, k] = max(fy_split[1, i], 0.0)
+            if radius_free[1, i] > 0.0:
+                # the rolling radius reported is the free-rolling one the slips use (wheel-
+                # centre speed over spin, learnt while the wheel rolls free), not the
+                # filter's state, which holds the loaded-radius prior. It is an average over
+                # the loads it was learnt at; the effective radius moves with the load by a
+                # third of the tire's deflection, R_e ~ R_0 - (R_0 - R_loaded) / 3 (the
+                # contact patch's sin(theta)/theta; Jazar, Vehicle Dynamics: Theory and
+                # Application), which its one-sigma takes in
+                dr = (fz[i] - p_loads[P.FZ0_FL + i]) / (3.0 * p[P.TIRE_STIFFNESS])
+                out_x[S.RADIUS_FL + i, k] = radius_free[0, i]
+                out_var[S.RADIUS_FL + i, k] = cfg[C_RADIUS_STD] ** 2 + dr * dr
         vx = x[S.VX]
         vy = x[S.VY]
         v2 = vx * vx + vy * vy
