@@ -49,3 +49,24 @@ def test_report_embeds_png_bytes_given_instead_of_figures(tmp_path, brake_log, b
                        figures={"friction": png})
     srcs = re.findall(r'src="data:image/png;base64,([^"]*)"', out.read_text(encoding="utf-8"))
     assert srcs == [base64.b64encode(png).decode("ascii")]
+
+
+def test_report_metrics_read_as_the_figures_do(tmp_path, brake_log, brake_estimate):
+    """Angles in degrees (as in the figures; the metrics file keeps rad), the event scores
+    in their own table only (not again with their raw match indices), the peak-friction
+    columns explained."""
+    from gripwatch.estimation.metrics import estimation_metrics
+    from gripwatch.model.params import load_vehicle
+
+    metrics = estimation_metrics(brake_log, brake_estimate, load_vehicle())
+    metrics["events"] = {"by_kind": {}, "total": {}, "matches": [[0, 0], [1, 2]]}
+    out = write_report(brake_log, brake_estimate, [], tmp_path / "r.html", metrics)
+    text = out.read_text(encoding="utf-8")
+    quantities = text.split("<h3>quantities</h3>")[1].split("<h3>")[0]
+    row = re.search(r"<tr><td class=\"text\">roll</td>(.*?)</tr>", quantities).group(1)
+    assert "deg" in row and "rad" not in row
+    value = float(re.findall(r"<td>([-0-9.e]+)</td>", row)[0])
+    assert abs(value - 180.0 / 3.141592653589793 * metrics["quantities"]["roll"]["rmse"]) \
+        < 1e-3 * value + 1e-12
+    assert "matches" not in text
+    assert "coverage_2sigma: share with the truth inside" in text

@@ -7,10 +7,12 @@ from and returns a JSON-ready dict; :func:`format_metrics` prints it as a table.
 Error figures (``estimate - truth``), over the samples where the true speed is at least
 ``min_speed`` (slips and sideslip lose their meaning near standstill):
 
-- ``vx``, ``vy`` (m/s), ``sideslip`` (rad, truth ``atan2(true_vy, true_vx)``), ``roll``,
-  ``pitch`` (rad): RMSE and largest absolute error;
-- per wheel ``omega_XX`` (rad/s), ``radius_XX`` (m), ``fx_XX`` (N, and in % of the static
-  wheel load), ``fz_XX`` (N, and in % of the static wheel load), ``mu_used_XX`` against the
+- ``vx``, ``vy`` (m/s), ``yaw_rate`` (rad/s, where the log has ``true_yaw_rate``),
+  ``sideslip`` (rad, truth ``atan2(true_vy, true_vx)``), ``roll``, ``pitch`` (rad): RMSE
+  and largest absolute error;
+- per wheel ``omega_XX`` (rad/s), ``radius_XX`` (m), ``fx_XX``, ``fy_XX`` and ``fz_XX``
+  (N, and in % of the static wheel load; a wheel's ``fy`` carries the axle's split, which
+  the sensors do not see: judge the axles' below), ``mu_used_XX`` against the
   true friction in use ``hypot(true_fx, true_fy) / true_fz``, evaluated only where the true
   normal force is at least ``min_load_fraction`` (10 %) of the static wheel load: the ratio
   is ill-conditioned as Fz -> 0 (a wheel lifting off; its forces and load go to zero
@@ -103,7 +105,8 @@ def estimation_metrics(log_frame: pd.DataFrame, estimate_frame: pd.DataFrame, ve
         return (ef[est_col].to_numpy(dtype=float) - np.asarray(true_values, dtype=float))[keep]
 
     q: dict[str, Any] = {}
-    for name, unit in (("vx", "m/s"), ("vy", "m/s"), ("roll", "rad"), ("pitch", "rad")):
+    for name, unit in (("vx", "m/s"), ("vy", "m/s"), ("yaw_rate", "rad/s"), ("roll", "rad"),
+                       ("pitch", "rad")):
         if f"true_{name}" in lf and name in ef:
             q[name] = _errors(err(name, lf[f"true_{name}"]), unit)
     if {"true_vx", "true_vy"} <= set(lf.columns) and "sideslip" in ef:
@@ -111,7 +114,8 @@ def estimation_metrics(log_frame: pd.DataFrame, estimate_frame: pd.DataFrame, ve
                                 "rad")
     for i, w in enumerate(WHEEL_NAMES):
         for name, unit, scale in (("omega", "rad/s", None), ("radius", "m", None),
-                                  ("fx", "N", fz0[i]), ("fz", "N", fz0[i])):
+                                  ("fx", "N", fz0[i]), ("fy", "N", fz0[i]),
+                                  ("fz", "N", fz0[i])):
             col = f"{name}_{w}"
             if f"true_{col}" in lf and col in ef:
                 q[col] = _errors(err(col, lf[f"true_{col}"]), unit, scale)

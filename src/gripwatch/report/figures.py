@@ -38,11 +38,11 @@ WHEEL_COLORS: Mapping[str, str] = {
 TRUTH_COLOR = "black"
 MEASURED_COLOR = "0.55"
 VEHICLE_COLOR = "#6a3d9a"  # estimate of a whole-vehicle quantity
-KIND_COLORS: Mapping[str, str] = {
-    "friction_limit": "#e31a1c",
-    "wheel_lift": "#ff7f00",
-    "rollover_risk": "#6a3d9a",
-    "low_friction": "#1f78b4",
+KIND_COLORS: Mapping[str, str] = {  # none a wheel's or the vehicle's colour
+    "friction_limit": "#8c564b",  # brown
+    "wheel_lift": "#bcbd22",      # olive
+    "rollover_risk": "#e377c2",   # pink
+    "low_friction": "#17becf",    # cyan
 }
 BAND_SIGMAS = 2.0
 FIGURE_NAMES: tuple[str, ...] = ("attitude", "velocities", "fx", "fy", "fz", "friction",
@@ -124,6 +124,22 @@ def _truth(ax, log, name, scale=1.0, **kw):
     return _line(ax, _t(log), _col(log, name), scale, **kw)
 
 
+def _fit_to_lines(axes, share: float = 3.0) -> None:
+    """Keep the lines readable: a band wider than ``share`` times their range (the filter's
+    start-up sigma, say) is cropped instead of squashing them into a sliver."""
+    for ax in axes:
+        ys = [np.asarray(line.get_ydata(), dtype=float) for line in ax.get_lines()]
+        ys = [y[np.isfinite(y)] for y in ys]
+        ys = [y for y in ys if y.size]
+        if not ys:
+            continue
+        lo, hi = min(float(y.min()) for y in ys), max(float(y.max()) for y in ys)
+        span = max(hi - lo, 1e-9)
+        cur_lo, cur_hi = ax.get_ylim()
+        if cur_hi - cur_lo > share * span:
+            ax.set_ylim(max(cur_lo, lo - 0.5 * span), min(cur_hi, hi + 0.5 * span))
+
+
 def _finish_axes(axes, time_label="time t [s]"):
     for ax in axes:
         ax.grid(True, lw=0.4, alpha=0.5)
@@ -185,6 +201,7 @@ def attitude_figure(log, est, title: str = "Body attitude and yaw (cf. paper Fig
     _band(ax[3], t_est, est_sideslip, _std(est, "sideslip"), _RAD2DEG, VEHICLE_COLOR)
     _line(ax[3], t_est, est_sideslip, _RAD2DEG, color=VEHICLE_COLOR, lw=1.2, label="estimate")
     ax[3].set_ylabel("sideslip β [deg]")
+    _fit_to_lines(ax)
     _finish_axes(ax)
 
     entries = []
@@ -223,6 +240,7 @@ def velocity_figure(log, est,
         _estimate(ax[3], est, f"radius_{w}", 1000.0, color=c, label=w)
     ax[2].set_ylabel("wheel speed ω [rad/s]")
     ax[3].set_ylabel("rolling radius [mm]")
+    _fit_to_lines(ax)
     _finish_axes(ax)
     entries = []
     if _col(log, "true_vx") is not None:
@@ -402,9 +420,15 @@ def events_figure(est, events: Sequence, log=None, thresholds=None, true_events=
     for a in axes[1:]:
         a.axhline(0.0, color="black", lw=0.9)
         a.grid(True, lw=0.4, alpha=0.5)
-    axes[1].set_ylim(-0.4, 1.05)
+    # the lower limits follow the data (down to a floor, so that one wild sample of a lifted
+    # wheel does not squash the rest): a margin off the panel hides how far past it went
+    def low(floor, *series):
+        finite = [float(np.nanmin(s, initial=np.inf)) for s in series if s is not None]
+        return max(floor, min([*finite, 0.0]) - 0.05)
+
+    axes[1].set_ylim(min(-0.4, low(-1.5, m.friction_limit)), 1.05)
     axes[2].set_ylim(-1.1, max(3.0, min(12.0, float(np.nanmax(m.wheel_lift, initial=3.0)))))
-    axes[3].set_ylim(-0.1, 1.05)
+    axes[3].set_ylim(min(-0.1, low(-1.2, m.rollover, 1.0 - np.abs(m.ltr_predicted))), 1.05)
     axes[4].set_ylim(-0.5, 1.2)
     axes[-1].set_xlabel("time t [s]")
     axes[0].grid(True, axis="x", lw=0.4, alpha=0.5)

@@ -136,11 +136,41 @@ def metrics_html(metrics: Mapping[str, Any], level: int = 3) -> str:
                 cols += [c for c in x if c not in cols]
             rows = [[name] + [x.get(c) for c in cols] for name, x in v.items()]
             parts.append(_table(["", *cols], rows))
+            if k == "peak_mu":
+                parts.append(f'<p class="muted">{html.escape(_PEAK_MU_COLUMNS)}</p>')
         elif level < 5:
             parts.append(metrics_html(v, level + 1))
         else:
             parts.append(_table(("quantity", "value"), _flatten(v)))
     return "".join(parts)
+
+
+_PEAK_MU_COLUMNS = (
+    "first_utilization_t: when the tire first used 60 % of the road's friction [s]; "
+    "window_s: the evaluation window, from 1 s after that to the end or a change of road "
+    "[s]; time_in_band: share of the window with the estimate within 0.1 of the truth; "
+    "coverage_2sigma: share with the truth inside the estimate's 2-sigma band; identified: "
+    "share with the estimate flagged identified (sigma below 0.1); rmse, final_mu, "
+    "final_std, final_true_mu: over the window and at its end [-].")
+
+
+def _for_reading(metrics: Mapping[str, Any]) -> dict[str, Any]:
+    """The metrics as a reader wants them: angles in degrees as in the figures, the event
+    scores left to their own table (and the raw match indices out), units named."""
+    out = {k: v for k, v in metrics.items() if k != "events"}
+    quantities = {}
+    for name, q in dict(metrics.get("quantities", {})).items():
+        q = dict(q)
+        if q.get("unit") == "rad":
+            q = {k: (float(np.degrees(v)) if k in ("rmse", "max") else v)
+                 for k, v in q.items()}
+            q["unit"] = "deg"
+        quantities[name] = q
+    if quantities:
+        out["quantities"] = quantities
+    if "min_speed" in out:
+        out["min_speed [m/s]"] = out.pop("min_speed")
+    return out
 
 
 def _summary_rows(log, est, vehicle_name: str | None, events) -> list[tuple[str, Any]]:
@@ -252,7 +282,7 @@ def render_report(log_frame, estimate_frame, events: Sequence, metrics: Mapping 
         _table(("", "value"), _summary_rows(log_frame, estimate_frame, vehicle_name, events)),
     ]
     if metrics:
-        parts += ["<h2>Estimation metrics</h2>", metrics_html(metrics)]
+        parts += ["<h2>Estimation metrics</h2>", metrics_html(_for_reading(metrics))]
     if scores is not None:
         parts += ["<h2>Event scores</h2>", scores_html(scores)]
     parts += ["<h2>Events</h2>", events_html(events)]
