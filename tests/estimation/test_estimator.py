@@ -379,3 +379,34 @@ def test_the_reported_rolling_radius_is_the_free_rolling_one_with_an_honest_band
         err = (est[f"radius_{w}"] - log[f"true_radius_{w}"]).to_numpy()
         assert np.sqrt(np.mean(err ** 2)) < 0.004, w  # 1.4-2.8 mm measured
         assert np.mean(np.abs(err) <= 2.0 * est[f"radius_{w}_std"].to_numpy()) > 0.95, w
+
+
+@pytest.mark.parametrize("maneuver, mu", [("step-steer", 1.0), ("ramp-steer", 0.8)])
+def test_the_reported_sigmas_carry_the_model_error(maneuver, mu):
+    """An audit of the 2-sigma bands against the truth found them far too narrow where the
+    model, not the sensors, limits the estimate: each wheel's lateral force (its axle's
+    split: covered 0.24-0.36 of the time in these runs, the inner wheels' sigma 4-85 N
+    against errors of 45-240 N), the roll angle (the mass and roll stiffness: 0.34-0.74)
+    and the LTR. Now the bands cover the truth most of the time."""
+    import warnings
+
+    from gripwatch.simulation import perturbed_vehicle, simulate
+
+    nominal = load_vehicle()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = simulate(maneuver, mu=mu, vehicle=perturbed_vehicle(nominal), seed=1)
+    est = estimate(log, nominal).frame
+    moving = log["true_vx"].to_numpy() >= 3.0
+
+    def cover(name, truth):
+        err = est[name].to_numpy() - truth
+        return np.mean((np.abs(err) <= 2.0 * est[f"{name}_std"].to_numpy())[moving])
+
+    for w in ("fl", "fr", "rl", "rr"):
+        assert cover(f"fy_{w}", log[f"true_fy_{w}"].to_numpy()) > 0.9, w
+        assert (est[f"fy_{w}_std"].to_numpy()[moving] > 0.0).all(), w
+    assert cover("roll", log["true_roll"].to_numpy()) > 0.9
+    fz = np.stack([log[f"true_fz_{w}"].to_numpy() for w in ("fl", "fr", "rl", "rr")])
+    true_ltr = (fz[1] + fz[3] - fz[0] - fz[2]) / fz.sum(axis=0)
+    assert cover("ltr", true_ltr) > 0.9

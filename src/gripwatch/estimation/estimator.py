@@ -635,9 +635,29 @@ def run_kernel(
         for j in range(N_STATES):
             out_x[j, k] = x[j]
             out_var[j, k] = max(cov[j, j], 0.0)
+        # What the filter's covariance does not carry, in the reported sigmas (the model's
+        # own error, as the normal forces' transfer_rel_std): the roll and pitch angles and
+        # the LTR are off by the error of the mass, CG height and roll/pitch stiffness
+        # (a relative error, transfer_rel_std); a wheel's lateral force by its axle's split,
+        # unobservable (paper-notes.md): the split model's bias, and the error of the load
+        # share from the normal forces' (anti-correlated across the axle: one transfer)
+        rel = cfg[C_TRANSFER_STD]
+        out_var[S.ROLL, k] += (rel * x[S.ROLL]) ** 2
+        out_var[S.PITCH, k] += (rel * x[S.PITCH]) ** 2
+        for a in range(2):
+            il = 2 * a
+            ir = il + 1
+            fz_l = max(fz[il], 0.0)
+            fz_r = max(fz[ir], 0.0)
+            both = fz_l + fz_r
+            share_std = ((fz_r * fz_std[il] + fz_l * fz_std[ir]) / (both * both)
+                         if both > 1.0 else 0.5)
+            total = fy_split[0, il] + fy_split[0, ir]
+            for i in (il, ir):
+                out_x[S.FY_FL + i, k] = fy_split[0, i]
+                out_var[S.FY_FL + i, k] = (max(fy_split[1, i], 0.0) + fy_split[2, i]
+                                           + (total * share_std) ** 2)
         for i in range(4):
-            out_x[S.FY_FL + i, k] = fy_split[0, i]
-            out_var[S.FY_FL + i, k] = max(fy_split[1, i], 0.0)
             if radius_free[1, i] > 0.0:
                 # the rolling radius reported is the free-rolling one the slips use (wheel-
                 # centre speed over spin, learnt while the wheel rolls free), not the
@@ -653,7 +673,7 @@ def run_kernel(
         vy = x[S.VY]
         v2 = vx * vx + vy * vy
         out_misc[M_LTR, k] = ltr
-        out_misc[M_LTR_STD, k] = ltr_std
+        out_misc[M_LTR_STD, k] = math.sqrt(ltr_std * ltr_std + (rel * ltr) ** 2)
         out_misc[M_SIDESLIP, k] = math.atan2(vy, vx)
         if v2 > 1e-6:
             var_b = (vx * vx * cov[S.VY, S.VY] + vy * vy * cov[S.VX, S.VX]
