@@ -136,7 +136,8 @@ def test_a_long_gap_restarts_the_filter_instead_of_integrating_across_it(files, 
     assert main(["estimate", str(short), "--out", str(out)]) == 0  # warm
     capsys.readouterr()
     t0 = time.perf_counter()
-    assert main(["estimate", str(gap), "--out", str(out)]) == 0
+    with pytest.warns(UserWarning, match="the filter restarts"):
+        assert main(["estimate", str(gap), "--out", str(out)]) == 0
     took = time.perf_counter() - t0
     assert "restarted after 1 gap" in capsys.readouterr().out
     assert took < 5.0  # 1e6 sub-steps would take far longer on any machine
