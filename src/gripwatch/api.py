@@ -24,10 +24,15 @@ def _vehicle(vehicle: Vehicle | str | Path | None) -> Vehicle:
 
 
 class RunSummary(str):
-    """The printable summary of a run (a ``str``), with ``failed``: how many of its logs
-    could not be estimated (a batch goes on past them; the command line then exits 1)."""
+    """The printable summary of a run (a ``str``), with ``failed``: how many of its logs or
+    runs failed (a batch or a study goes on past them; the command line then exits 1)."""
 
-    failed: int = 0
+    failed: int
+
+    def __new__(cls, text: str, failed: int = 0) -> RunSummary:
+        summary = super().__new__(cls, text)
+        summary.failed = int(failed)
+        return summary
 
 
 def _check_table_suffix(path: Path) -> None:

@@ -145,6 +145,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _exit_status(command: str, summary, what: str) -> int:
+    """Print a batch's or a study's summary; 1 if any of its logs or runs failed."""
+    print(summary)
+    failed = getattr(summary, "failed", 0)
+    if failed:
+        print(f"gripwatch {command}: error: {failed} {what}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _cmd_params(args: argparse.Namespace) -> int:
     from gripwatch.model.params import describe, load_vehicle
 
@@ -165,13 +175,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
                              metrics=args.metrics, events=args.events,
                              thresholds=args.thresholds, mapping=args.mapping,
                              workers=args.workers)
-    print(summary)
-    failed = getattr(summary, "failed", 0)
-    if failed:
-        print(f"gripwatch estimate: error: {failed} log(s) could not be estimated (see above)",
-              file=sys.stderr)
-        return 1
-    return 0
+    return _exit_status("estimate", summary, "log(s) could not be estimated (see above)")
 
 
 def _cmd_detect(args: argparse.Namespace) -> int:
@@ -203,13 +207,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     summary = run_study(args.study, out=args.out, workers=args.workers,
                         scheduler=args.scheduler)
-    print(summary)
-    failed = getattr(summary, "failed", 0)
-    if failed:
-        print(f"gripwatch sweep: error: {failed} run(s) failed (see the summary and the "
-              "results' error column)", file=sys.stderr)
-        return 1
-    return 0
+    return _exit_status("sweep", summary,
+                        "run(s) failed (see the summary and the results' error column)")
 
 
 COMMANDS = {

@@ -170,10 +170,8 @@ def estimate_batch(paths, out_dir, vehicle=None, sensors: str = "standard", thre
     wall = time.perf_counter() - t0
     from gripwatch.api import RunSummary
 
-    summary = RunSummary(format_batch(frame, description, stats.computed, stats.resumed, wall,
-                                      target))
-    summary.failed = int((frame["error"] != "").sum())
-    return summary
+    return RunSummary(format_batch(frame, description, stats.computed, stats.resumed, wall,
+                                   target), failed=(frame["error"] != "").sum())
 
 
 def format_batch(frame: pd.DataFrame, where: str, computed: int, resumed: int, wall: float,

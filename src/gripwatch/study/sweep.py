@@ -423,9 +423,7 @@ def run_study(study_path: str | Path, out: str | Path, workers: int | None = Non
         tmp.write_text(text + "\n", encoding="utf-8")
     from gripwatch.api import RunSummary
 
-    summary = RunSummary(text)
-    summary.failed = int((frame["error"] != "").sum())
-    return summary
+    return RunSummary(text, failed=(frame["error"] != "").sum())
 
 
 def read_results(out: str | Path) -> pd.DataFrame:
