@@ -410,3 +410,27 @@ def test_the_reported_sigmas_carry_the_model_error(maneuver, mu):
     fz = np.stack([log[f"true_fz_{w}"].to_numpy() for w in ("fl", "fr", "rl", "rr")])
     true_ltr = (fz[1] + fz[3] - fz[0] - fz[2]) / fz.sum(axis=0)
     assert cover("ltr", true_ltr) > 0.9
+
+
+@pytest.mark.parametrize("name", ["brake-mu0.8", "ramp-steer-mu0.3"])
+def test_the_attitude_bands_cover_an_independent_cars_roll_and_pitch(name):
+    """The independent model's body sits at 0.069 deg of pitch at rest, which no sensor
+    here sees: the filter's pitch band (0.02 deg at cruise) covered its truth 0.01 of the
+    time on the ramp steer and 0.09 in the braking. The reported sigma now carries the
+    unobserved attitude at rest (``static_attitude_std``)."""
+    from gripwatch.estimation.estimator import EstimatorTuning
+
+    folder = REFERENCE_LOGS / name
+    if not (folder / "log.csv").is_file():
+        pytest.skip(f"reference log {name} not available")
+    frame, vehicle = pd.read_csv(folder / "log.csv"), load_vehicle(folder / "vehicle.toml")
+
+    def cover(est, angle):
+        err = est[angle].to_numpy() - frame[f"true_{angle}"].to_numpy()
+        return np.mean(np.abs(err) <= 2.0 * est[f"{angle}_std"].to_numpy())
+
+    est = estimate(frame, vehicle).frame
+    assert cover(est, "pitch") > 0.95
+    assert cover(est, "roll") > 0.95
+    without = estimate(frame, vehicle, tuning=EstimatorTuning(static_attitude_std=0.0)).frame
+    assert cover(without, "pitch") < 0.5

@@ -100,8 +100,8 @@ N_MISC = 8
 # loop configuration vector
 (C_MAX_DT, C_FEEDBACK, C_RLS_TAU, C_RLS_P0, C_RLS_PMAX, C_TRANSFER_STD, C_STATIC_STD,
  C_FREE_ROLL, C_RADIUS_TAU, C_RADIUS_STD, C_FORCE_LAG, C_LOAD_SPLIT, C_MASS, C_FZ_FLOOR,
- C_PITCH_DYN, C_SPLIT_KY_PEAK, C_SPLIT_STD) = range(17)
-N_CFG = 17
+ C_PITCH_DYN, C_SPLIT_KY_PEAK, C_SPLIT_STD, C_ATTITUDE_STD) = range(18)
+N_CFG = 18
 Z_OMEGA = int(pm.Z.OMEGA_FL)
 Z_AX = int(pm.Z.AX)
 U_DRIVE = int(pm.U.DRIVE_TORQUE_FL)
@@ -144,6 +144,11 @@ class EstimatorTuning:
         rls_p_max: bound of the RLS covariance (against wind-up).
         transfer_rel_std: relative one-sigma of the modelled load transfer.
         static_rel_std: relative one-sigma of the static wheel loads (mass, CG position).
+        static_attitude_std: rad, one-sigma of the body's roll and pitch at rest, which the
+            filter takes as zero: no sensor here sees a static attitude (a load in the boot,
+            a passenger on one side, the tire pressures, the suspension's own trim). Added
+            to the reported roll and pitch sigmas only; the filter's covariance describes
+            the motion about that attitude.
         feedback_mu: the friction the filter's tire prior assumes: ``"off"`` (the filter's
             own ``mu_prior``), ``"own"`` (each wheel's peak-friction estimate) or
             ``"shared"`` (a wheel whose friction is not identified takes the best
@@ -202,6 +207,7 @@ class EstimatorTuning:
     rls_p_max: float = 1e-4
     transfer_rel_std: float = nf.TRANSFER_REL_STD
     static_rel_std: float = nf.STATIC_REL_STD
+    static_attitude_std: float = math.radians(0.1)
     feedback_mu: str = "shared"
     free_rolling_force: float = 0.05
     radius_time_constant: float = 2.0
@@ -236,6 +242,7 @@ class EstimatorTuning:
         c[C_PITCH_DYN] = 1.0 if self.pitch_dynamics else 0.0
         c[C_SPLIT_KY_PEAK] = self.split_stiffness_peak_load
         c[C_SPLIT_STD] = self.split_model_std
+        c[C_ATTITUDE_STD] = self.static_attitude_std
         return c
 
 
@@ -638,12 +645,14 @@ def run_kernel(
         # What the filter's covariance does not carry, in the reported sigmas (the model's
         # own error, as the normal forces' transfer_rel_std): the roll and pitch angles and
         # the LTR are off by the error of the mass, CG height and roll/pitch stiffness
-        # (a relative error, transfer_rel_std); a wheel's lateral force by its axle's split,
+        # (a relative error, transfer_rel_std), the angles also by the body's unobserved
+        # attitude at rest (static_attitude_std); a wheel's lateral force by its axle's split,
         # unobservable (paper-notes.md): the split model's bias, and the error of the load
         # share from the normal forces' (anti-correlated across the axle: one transfer)
         rel = cfg[C_TRANSFER_STD]
-        out_var[S.ROLL, k] += (rel * x[S.ROLL]) ** 2
-        out_var[S.PITCH, k] += (rel * x[S.PITCH]) ** 2
+        attitude_var = cfg[C_ATTITUDE_STD] ** 2
+        out_var[S.ROLL, k] += (rel * x[S.ROLL]) ** 2 + attitude_var
+        out_var[S.PITCH, k] += (rel * x[S.PITCH]) ** 2 + attitude_var
         for a in range(2):
             il = 2 * a
             ir = il + 1
