@@ -32,3 +32,33 @@ def test_cache_dropped_only_when_a_dependency_changes(tmp_path):
     entry.write_text("compiled again")
     assert refresh_cache(owner, [dep]) is False
     assert entry.exists()
+
+
+def test_every_module_whose_compiled_code_calls_another_refreshes_its_cache():
+    """A module with cached numba functions that imports another gripwatch module with
+    numba functions must call ``refresh_cache`` naming it (a review found the tire
+    dispatcher running an edited Magic Formula's old machine code)."""
+    import ast
+    from pathlib import Path
+
+    import gripwatch
+
+    root = Path(gripwatch.__file__).parent
+    compiled_modules = {
+        ".".join(path.relative_to(root.parent).with_suffix("").parts): path
+        for path in root.rglob("*.py") if "@njit" in path.read_text()
+    }
+    missing = []
+    for name, path in compiled_modules.items():
+        source = path.read_text()
+        if "cache=True" not in source:
+            continue
+        imported = set()
+        for node in ast.parse(source).body:  # module level only: a function's import is
+            if isinstance(node, ast.ImportFrom) and node.module:  # Python-side use
+                base = node.module
+                imported |= {base} | {f"{base}.{a.name}" for a in node.names}
+        called = {other for other in compiled_modules if other != name and other in imported}
+        if called and "refresh_cache(" not in source:
+            missing.append(f"{name} calls {sorted(called)}")
+    assert not missing, missing

@@ -30,6 +30,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numba import njit
 
+from gripwatch import compiled
+from gripwatch.detection import margins as _margins
 from gripwatch.detection.margins import (
     Columns,
     Margins,
@@ -41,6 +43,9 @@ from gripwatch.detection.margins import (
 from gripwatch.detection.thresholds import Thresholds, load_thresholds, load_truth_thresholds
 from gripwatch.io.columns import ESTIMATE_REQUIRED
 from gripwatch.wheels import WHEEL_NAMES
+
+# numba keys a cached function by its own file only (see gripwatch.compiled)
+compiled.refresh_cache(__file__, [_margins])
 
 KINDS: tuple[str, ...] = ("friction_limit", "wheel_lift", "rollover_risk", "low_friction")
 """Event kinds of the spec, in the order they are listed."""

@@ -14,9 +14,16 @@ from __future__ import annotations
 
 from numba import njit
 
+from gripwatch import compiled
+from gripwatch.tire import dugoff as _dugoff
+from gripwatch.tire import kinds as _kinds
+from gripwatch.tire import magic_formula as _magic_formula
 from gripwatch.tire.dugoff import dugoff_forces, dugoff_relaxation_lengths, dugoff_rolling_radius
 from gripwatch.tire.kinds import KIND_DUGOFF, KIND_INDEX, KIND_MAGIC_FORMULA
 from gripwatch.tire.magic_formula import mf_forces, mf_relaxation_lengths, mf_rolling_radius
+
+# numba keys a cached function by its own file only (see gripwatch.compiled)
+compiled.refresh_cache(__file__, [_dugoff, _kinds, _magic_formula])
 
 _NAN = float("nan")
 

@@ -37,6 +37,8 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
+from gripwatch import compiled
+from gripwatch.tire import kinds as _kinds
 from gripwatch.tire.kinds import (
     COEFFICIENT_LENGTH,
     KIND_DUGOFF,
@@ -44,6 +46,9 @@ from gripwatch.tire.kinds import (
     KIND_MAGIC_FORMULA,
     SIGMA_MIN,
 )
+
+# numba keys a cached function by its own file only (see gripwatch.compiled)
+compiled.refresh_cache(__file__, [_kinds])
 
 
 class DG(IntEnum):

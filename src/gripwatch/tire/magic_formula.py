@@ -98,8 +98,13 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
+from gripwatch import compiled
+from gripwatch.tire import kinds as _kinds
 from gripwatch.tire.kinds import COEFFICIENT_LENGTH, KIND_INDEX, KIND_MAGIC_FORMULA, SIGMA_MIN
 from gripwatch.tire.tir import TirFile
+
+# numba keys a cached function by its own file only (see gripwatch.compiled)
+compiled.refresh_cache(__file__, [_kinds])
 
 EPS_FORCE = 1e-6
 """Guard added to C*D (N) and to the cornering stiffness (N/rad), as Pacejka's epsilon."""

@@ -12,6 +12,11 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from gripwatch import compiled
+from gripwatch.tire import dispatch as _dispatch
+from gripwatch.tire import dugoff as _dugoff
+from gripwatch.tire import kinds as _kinds
+from gripwatch.tire import magic_formula as _magic_formula
 from gripwatch.tire.dispatch import relaxation_lengths, rolling_radius, tire_forces
 from gripwatch.tire.dugoff import DG, dugoff_coefficients, dugoff_coefficients_from_magic_formula
 from gripwatch.tire.kinds import KIND_DUGOFF, KIND_INDEX, KIND_MAGIC_FORMULA, TIRE_OWN_FRICTION
@@ -25,6 +30,9 @@ from gripwatch.tire.magic_formula import (
     pack_magic_formula,
 )
 from gripwatch.tire.tir import read_tir
+
+# numba keys a cached function by its own file only (see gripwatch.compiled)
+compiled.refresh_cache(__file__, [_dispatch, _dugoff, _kinds, _magic_formula])
 
 DEFAULT_TIRE_FILE = (Path(__file__).resolve().parents[1] / "data" / "tires"
                      / "gripwatch-sedan-235-60R17.tir")
