@@ -71,3 +71,18 @@ def test_friction_warning_before_the_limit(runs, maneuver):
 def test_benign_drive_raises_nothing(runs):
     assert runs["benign"]["true_events"] == []
     assert runs["benign"]["events"] == [], runs["benign"]["events"][:5]
+
+
+@pytest.mark.xfail(strict=True, reason="issue 4, not met: on mu 0.3 the tires go from 0.8 to "
+                   "0.95 of the friction in 0.33-0.57 s at 0.24 of a dry road's, where the "
+                   "peak friction is not yet identified (README, Detection against the truth)")
+def test_friction_warning_before_the_limit_on_a_low_friction_ramp_steer():
+    nominal = load_vehicle()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = simulation.simulate("ramp-steer", mu=0.3,
+                                  vehicle=simulation.perturbed_vehicle(nominal), seed=1)
+    result = evaluate(log, estimate(log, nominal).frame, load_thresholds(),
+                      static_loads=static_wheel_loads(nominal))
+    leads = result["scores"]["by_kind"]["friction_limit"]["lead_times"]
+    assert leads and min(leads) >= MIN_LEAD, leads

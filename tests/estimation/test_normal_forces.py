@@ -120,6 +120,22 @@ def test_steady_braking_load_transfer_closed_form(vehicle, model_params):
     assert abs(fz.sum() - m * GRAVITY) < 1e-3 * m * GRAVITY
 
 
+def test_a_steered_wheels_lateral_force_pitches_the_body_as_its_body_x_share(vehicle,
+                                                                             model_params):
+    """Steered left, a front tire's lateral force has a body-x part -Fy sin(delta) (a drag):
+    it moves load forward as a longitudinal force of that body-x part does."""
+    steer, force = 0.15, 3000.0
+    lateral = rest_state(vehicle)
+    lateral[S.FY_FL] = lateral[S.FY_FR] = force
+    longitudinal = rest_state(vehicle)
+    # tire-frame Fx whose body-x part Fx cos(delta) is the same -Fy sin(delta)
+    longitudinal[S.FX_FL] = longitudinal[S.FX_FR] = -force * np.tan(steer)
+    fz_lat, _ = loads(lateral, steer, model_params)
+    fz_lon, _ = loads(longitudinal, steer, model_params)
+    np.testing.assert_allclose(fz_lat, fz_lon, rtol=1e-12)
+    assert fz_lat[:2].sum() > static_loads(vehicle)[:2].sum() + 50.0
+
+
 def test_jacobian_matches_finite_differences(vehicle, model_params, rng):
     x = rest_state(vehicle)
     x[COLS] += rng.normal(0, 1, N_JAC) * np.r_[0.01, 0.1, 0.01, 0.1, 0.01, 0.1,

@@ -20,12 +20,13 @@ class Wheel:
         self.last = np.zeros(3)
         self.scratch = np.empty(pf.SCRATCH_SIZE)
 
-    def feed(self, y, sx, sy, fz=4000.0, dt=0.04, slip_var=1e-6, force_bias_var=0.0):
+    def feed(self, y, sx, sy, fz=4000.0, dt=0.04, slip_var=1e-6, force_bias_var=0.0,
+             static_load=0.0):
         fx = y * fz * (sx / max(np.hypot(sx, sy), 1e-12)) if (sx or sy) else 0.0
         fy = np.sqrt(max((y * fz) ** 2 - fx * fx, 0.0))
         pf.peak_friction_update(self.state, 0, self.p, self.mus, dt, fx, fy, fz, 50.0**2,
                                 50.0**2, sx, sy, slip_var, slip_var, self.last, self.scratch,
-                                0.0, force_bias_var)
+                                static_load, force_bias_var)
 
     def moments(self):
         return pf.peak_friction_moments(self.state, 0, self.mus, self.p)
@@ -111,6 +112,22 @@ def test_saturating_tire_identifies_mu_and_remembers_it(mu, rng):
     mean2, sd2 = w.moments()
     assert abs(mean2 - mean) < 0.03  # held, not decayed towards the friction in use (0)
     assert sd <= sd2 < 0.12
+
+
+def test_the_friction_reported_is_at_the_static_load(rng):
+    """A tire at twice its static load saturates at mu (1 + s (2 - 1)), s the load
+    sensitivity; the estimate names the road's friction at the static load, mu."""
+    tuning = pf.PeakFrictionTuning(load_sensitivity=-0.2)
+    slips = np.linspace(0.0, 4.0 * 0.6 / 20.0, 250)
+    noise = rng.normal(0, 0.01, slips.size)
+    means = {}
+    for static_load in (0.0, 4000.0):  # 0: no load sensitivity
+        w = Wheel(tuning)
+        for s, e in zip(slips, noise, strict=True):
+            w.feed(tire(0.8 * 0.6, s) + e, 0.0, s, fz=8000.0, static_load=static_load)
+        means[static_load] = w.moments()[0]
+    assert means[0.0] == pytest.approx(0.48, abs=0.05)
+    assert means[4000.0] / means[0.0] == pytest.approx(1.0 / 0.8, rel=0.05)
 
 
 def test_a_certain_slip_leaves_the_relative_slip_error_out(rng):

@@ -25,6 +25,22 @@ def test_lambda_one_equals_batch_least_squares(rng):
     assert abs(est[-1] - batch) < 1e-10
 
 
+def test_forgetting_equals_exponentially_weighted_least_squares(rng):
+    """With lambda < 1 (and no covariance cap) RLS minimises
+    sum_i lambda^(k-i) (y_i - phi_i theta)^2 + lambda^(k+1) (theta - theta0)^2 / p0."""
+    n, lam = 300, 0.95
+    phi = rng.uniform(500.0, 6000.0, n)
+    y = np.where(np.arange(n) < 150, 0.8, 0.3) * phi + rng.normal(0.0, 200.0, n)
+    theta0, p0 = 0.2, 1e-6
+    est = rls_run(y, phi, theta0, p0, lam, np.inf)
+    for k in (0, 20, 149, 160, n - 1):
+        w = lam ** (k - np.arange(k + 1))
+        prior = lam ** (k + 1) / p0
+        expected = (prior * theta0 + np.sum(w * phi[: k + 1] * y[: k + 1])) / (
+            prior + np.sum(w * phi[: k + 1] ** 2))
+        assert est[k] == pytest.approx(expected, rel=1e-9), k
+
+
 def test_forgetting_tracks_a_step(rng):
     n = 2000
     phi = rng.uniform(2000.0, 4000.0, n)

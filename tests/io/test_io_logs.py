@@ -258,6 +258,7 @@ def test_out_of_physical_bounds(tmp_path, frame, suffix, column, value):
     msg = str(exc.value)
     assert f"column '{column}': value {value:.6g}" in msg
     assert _row_text(k) in msg and "outside the physical bounds" in msg
+    assert exc.value.column == column and exc.value.row == k + 1
 
 
 def test_bounds_are_inclusive(frame):

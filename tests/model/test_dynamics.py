@@ -323,3 +323,32 @@ def test_turning_on_a_grade_sees_gravity_across_the_car(vehicle):
     # facing +Y, the downhill (-X) direction is the car's right: it is pushed to -y
     assert slope[S.VY] - flat[S.VY] == pytest.approx(g_along, rel=1e-9)
     assert slope[S.VX] - flat[S.VX] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_each_axles_longitudinal_force_pitches_the_body_about_its_own_cg_height(vehicle):
+    """Newton-Euler about the sprung CG: a wheel's longitudinal ground force has the arm of
+    the CG's height above the ground at that corner, h_i + R_i, less the unsprung mass's
+    own inertia (acting at the wheel centres). With h_f != h_r each axle its own."""
+    from gripwatch.model.dynamics import VP, state_with_aux
+
+    car = vehicle.replace(geometry={"cg_height_front": 0.45, "cg_height_rear": 0.62})
+    vp, wp = pack_vehicle(car)
+    tires = tire_coefficients(car)
+    road = Road.uniform(0.8).pack()
+    u = np.zeros(N_INPUTS)
+    base = initial_state(car, 20.0, tires)
+    xdot0, aux0 = state_with_aux(base, u, vp, wp, tires, road)
+    r0, k_t = car.tire.unloaded_radius, car.tire.vertical_stiffness
+    m = car.mass
+    unsprung_arm = 2 * (m.unsprung_front * 0.45 + m.unsprung_rear * 0.62)
+    for wheel, height in ((0, 0.45), (2, 0.62)):
+        x = base.copy()
+        x[S.SLIP_X_FL + wheel] = -0.03  # 3 % brake slip (the tire's relaxed slip state)
+        xdot, aux = state_with_aux(x, u, vp, wp, tires, road)
+        d_fx = aux[A.FX, wheel] - aux0[A.FX, wheel]
+        assert d_fx < -1000.0
+        d_moment = (xdot[S.PITCH_RATE] - xdot0[S.PITCH_RATE]) * vp[VP.PITCH_INERTIA]
+        arm = height + r0 - aux[A.FZ, wheel] / k_t
+        expected = -arm * d_fx + d_fx / m.total * unsprung_arm
+        assert d_moment == pytest.approx(expected, rel=1e-6), wheel
+        assert d_moment > 0.0  # braking dives the nose at either axle

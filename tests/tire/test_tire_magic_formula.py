@@ -120,8 +120,9 @@ def test_low_mu_combined_slip_is_scaled_with_the_peak_slip(default_tire):
     fx1, fy1 = tire.forces(fz, 0.04, 0.03, mu_road=0.3)
     lam_x, lam_y = 0.3 / mux, 0.3 / muy
     fx0, fy0 = tire.forces(fz, 0.04 / lam_x, 0.03 / lam_y)
-    assert fx1 == pytest.approx(lam_x * fx0, rel=0.05)
-    assert fy1 == pytest.approx(lam_y * fy0, rel=0.05)
+    assert fx1 == pytest.approx(lam_x * fx0, rel=5e-3)  # 0.13 % measured
+    assert fy1 == pytest.approx(lam_y * fy0, rel=5e-3)  # 0.18 %: a slip scaled with the
+    # wrong friction (lam_x for lam_y) moves it by 1.6-6 %
 
 
 def test_mirroring(shared_tire):
