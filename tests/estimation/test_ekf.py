@@ -349,10 +349,14 @@ def test_reference_logs_nis_finite_and_outlier_gated(name, sensors):
     k_out = 300
     df.loc[k_out, "yaw_rate"] += 0.5  # a 100-sigma spike
     df.loc[k_out + 5, "speed"] = np.nan  # a dropout
+    df.loc[k_out + 10, "omega_fl"] += 30.0  # a wheel speed's one-sample spike
     xs, var, nis, n_used, status = run_on_frame(df, vehicle, sensors)
     assert np.all(np.isfinite(nis)) and np.all(np.isfinite(xs))
     assert status[k_out, Z.YAW_RATE] == ekf.STATUS_REJECTED
     assert status[k_out + 5, Z.SPEED] == ekf.STATUS_SKIPPED
+    if sensors == "standard":  # rejected, not taken as a jump of the tire's force
+        assert status[k_out + 10, Z.OMEGA_FL] == ekf.STATUS_REJECTED
+        assert abs(xs[k_out + 10, S.FX_FL] - xs[k_out + 9, S.FX_FL]) < 200.0
     assert (status[:, :10] == ekf.STATUS_REJECTED).sum() <= 3
     # The NIS per measurement stays of order one (no divergence) on a car the filter was
     # not built around.
@@ -398,3 +402,37 @@ def test_longitudinal_prior_only_where_the_wheel_speed_leaves_the_force_open(par
     assert s[Z.FX_PRIOR_FL] != ekf.STATUS_SKIPPED and s[Z.FX_PRIOR_FR] == ekf.STATUS_SKIPPED
     s = statuses(rolling, np.nan)  # dropout
     assert s[Z.FX_PRIOR_FL] != ekf.STATUS_SKIPPED
+
+
+@pytest.mark.parametrize("interval", [0.005, 0.02])
+def test_a_priors_information_per_second_does_not_depend_on_the_log_rate(params, tuning,
+                                                                          interval):
+    """The tire priors stand for a slow model error: n updates at 0.01 / n s give the
+    covariance of one at 0.01 s (at any rate, the same information per second). Straight
+    ahead the priors' innovations are 0, so the state, and their linearisation, stay put."""
+    x0 = driving_state(params)
+    x0[S.CORNERING_STIFFNESS] = params[P.C_ALPHA]
+    z = np.zeros(N_MEAS)
+    only_priors = np.zeros(N_MEAS, dtype=bool)
+    only_priors[pm.N_SENSOR_MEAS:] = True
+    u = np.zeros(N_INPUTS)
+
+    def after(updates, dt):
+        p = params.copy()
+        p[P.UPDATE_INTERVAL] = dt
+        x, cov = x0.copy(), tuning.p0_matrix()
+        ws = ekf.make_workspace()
+        status = np.zeros(N_MEAS, dtype=np.int64)
+        for _ in range(updates):  # an even count: the axles' priors alternate
+            ekf.update(x, cov, z, only_priors, u, p, tuning.r_vector(), np.zeros(N_MEAS),
+                       wide_bounds(), ws, status)
+        return cov
+
+    reference = after(4, pm.PRIOR_REFERENCE_INTERVAL)  # 0.04 s: each axle twice
+    n = round(4 * pm.PRIOR_REFERENCE_INTERVAL / interval)
+    rows = [S.FY_FL, S.FY_RR, S.FX_FL, S.VY, S.YAW_RATE]
+    np.testing.assert_allclose(np.diag(after(n, interval))[rows], np.diag(reference)[rows],
+                               rtol=1e-6)
+    # without the scaling, the updates of 0.04 s at 200 Hz would count twice (at 50 Hz half)
+    assert not np.allclose(np.diag(after(n, pm.PRIOR_REFERENCE_INTERVAL))[rows],
+                           np.diag(reference)[rows], rtol=0.05)

@@ -109,7 +109,7 @@ def test_reference_log_errors_are_small(ramp):
     m = estimation_metrics(frame, estimate(frame, vehicle).frame, vehicle)
     q = m["quantities"]
     assert q["vx"]["rmse"] < 0.05
-    assert q["sideslip"]["rmse"] < 0.02
+    assert q["sideslip"]["rmse"] < math.radians(0.5)  # the issue's target
     for w in ("fl", "fr", "rl", "rr"):
         assert q[f"fz_{w}"]["rmse_pct"] < 5.0
         assert q[f"mu_used_{w}"]["rmse"] < 0.05
@@ -400,16 +400,23 @@ def test_the_reported_sigmas_carry_the_model_error(maneuver, mu):
     moving = log["true_vx"].to_numpy() >= 3.0
 
     def cover(name, truth):
-        err = est[name].to_numpy() - truth
-        return np.mean((np.abs(err) <= 2.0 * est[f"{name}_std"].to_numpy())[moving])
+        """Share of the time the 2-sigma band covers the truth, and the normalised RMS
+        error (a band far wider than the errors, which covers trivially, gives a small one:
+        0.23-0.88 measured here)."""
+        err = (est[name].to_numpy() - truth)[moving]
+        std = est[f"{name}_std"].to_numpy()[moving]
+        return np.mean(np.abs(err) <= 2.0 * std), np.sqrt(np.mean((err / std) ** 2))
 
     for w in ("fl", "fr", "rl", "rr"):
-        assert cover(f"fy_{w}", log[f"true_fy_{w}"].to_numpy()) > 0.9, w
+        covered, nrms = cover(f"fy_{w}", log[f"true_fy_{w}"].to_numpy())
+        assert covered > 0.9 and nrms > 0.15, w
         assert (est[f"fy_{w}_std"].to_numpy()[moving] > 0.0).all(), w
-    assert cover("roll", log["true_roll"].to_numpy()) > 0.9
+    covered, nrms = cover("roll", log["true_roll"].to_numpy())
+    assert covered > 0.9 and nrms > 0.15
     fz = np.stack([log[f"true_fz_{w}"].to_numpy() for w in ("fl", "fr", "rl", "rr")])
     true_ltr = (fz[1] + fz[3] - fz[0] - fz[2]) / fz.sum(axis=0)
-    assert cover("ltr", true_ltr) > 0.9
+    covered, nrms = cover("ltr", true_ltr)
+    assert covered > 0.9 and nrms > 0.15
 
 
 @pytest.mark.parametrize("name", ["brake-mu0.8", "ramp-steer-mu0.3"])
@@ -432,5 +439,35 @@ def test_the_attitude_bands_cover_an_independent_cars_roll_and_pitch(name):
     est = estimate(frame, vehicle).frame
     assert cover(est, "pitch") > 0.95
     assert cover(est, "roll") > 0.95
+    # not a vacuous band: a tenth of a degree at rest, a tenth of the angle from the load
+    # transfer, and the filter's own
+    for angle in ("pitch", "roll"):
+        bound = np.hypot(math.radians(0.15), 0.15 * est[angle].abs())
+        assert np.median(est[f"{angle}_std"] / bound) < 1.0, angle
     without = estimate(frame, vehicle, tuning=EstimatorTuning(static_attitude_std=0.0)).frame
     assert cover(without, "pitch") < 0.5
+
+
+def test_a_landing_wheels_force_jump_is_followed_not_fought():
+    """The mu 1.0 lane change lifts the front-right wheel, which spins up under drive torque
+    and lands: its tire force swings from +8 kN to -8 kN in 30 ms. The filter rejected the
+    (correct) wheel speed while its spin drifted 20-40 rad/s off, then threw the force the
+    wrong way (-14.5 kN against +5.3). Now a wheel speed beyond its gate a second time is
+    taken as a jump of that tire's force (``ekf._force_reset``)."""
+    import warnings
+
+    from gripwatch.simulation import perturbed_vehicle, simulate
+
+    nominal = load_vehicle()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = simulate("lane-change", mu=1.0, vehicle=perturbed_vehicle(nominal), seed=1)
+    result = estimate(log, nominal)
+    est = result.frame
+    assert result.info["force_resets"].get("omega_fr", 0) >= 1
+    spin_err = np.abs(est["omega_fr"] - log["omega_fr"]).to_numpy()
+    assert spin_err.max() < 15.0  # 38 rad/s before; 12 now, at the one sample rejected
+    fx_err = (est["fx_fr"] - log["true_fx_fr"]).to_numpy()
+    static = nominal.mass.total * 9.81 * nominal.geometry.cg_to_rear_axle / (
+        2 * nominal.geometry.wheelbase)
+    assert np.sqrt(np.mean(fx_err ** 2)) < 0.2 * static  # 30 % before, 18 % now

@@ -36,7 +36,37 @@ def random_state(rng, p):
     x[S.FX_RATE_FL:S.FX_RATE_RR + 1] = rng.normal(0.0, 3000.0, 4)
     x[S.FY_FL:S.FY_RR + 1] = rng.normal(0.0, 1500.0, 4)
     x[S.FY_RATE_FL:S.FY_RATE_RR + 1] = rng.normal(0.0, 3000.0, 4)
+    x[S.BIAS_YAW_RATE:S.BIAS_PITCH_RATE + 1] = rng.normal(0.0, 1e-3, 5)
+    # a real stiffness: at 0 every slip entry of the lateral priors' rows would be 0
+    x[S.CORNERING_STIFFNESS] = p[P.C_ALPHA] + rng.normal(0.0, 3.0)
     return x
+
+
+def corner_case_states(rng, p):
+    """States where the model's nonlinear branches are active."""
+    states = []
+    x = random_state(rng, p)
+    x[S.VY], x[S.YAW_RATE] = 3.0, 0.5  # large slip angles
+    x[S.OMEGA_FL] *= 0.7  # -30 % slip
+    x[S.OMEGA_RR] *= 1.2
+    states.append(("large slip", x))
+    x = random_state(rng, p)
+    x[S.ROLL], x[S.HEAVE], x[S.PITCH] = 0.2, 0.0, 0.0  # inner wheels: modelled load < 0
+    fz = np.zeros(4)
+    pm.normal_force_model(x, p, fz)
+    assert fz.min() < 0.0
+    states.append(("lifted wheel", x))
+    for speed in (1.0, 0.3):
+        x = random_state(rng, p)
+        x[S.VX] = speed
+        x[S.VY] = 0.2 * speed
+        x[S.OMEGA_FL:S.OMEGA_RR + 1] = speed / x[S.RADIUS_FL:S.RADIUS_RR + 1]
+        states.append((f"{speed} m/s", x))
+    x = random_state(rng, p)
+    x[S.OMEGA_FL], x[S.OMEGA_FR] = 1.9, 2.2  # inside the turning/locked blend
+    x[S.OMEGA_RL] = 0.2  # locked
+    states.append(("lock blend", x))
+    return states
 
 
 def random_input(rng):
@@ -74,6 +104,23 @@ def test_process_jacobian_matches_finite_differences(veh, effective_radius_given
         a_fd = finite_difference(lambda xx, u=u: pm.f(xx, u, p), x)
         scale = np.abs(a_fd).max(axis=1, keepdims=True) + 1e-9
         assert np.all(np.abs(a - a_fd) <= 1e-6 * scale + 1e-9)
+
+
+@pytest.mark.parametrize("effective_radius_given", [False, True])
+def test_jacobians_match_finite_differences_where_the_model_bends(veh, effective_radius_given):
+    """Large slips, a lifted wheel (the priors' load floor), 1 and 0.3 m/s, the lock blend."""
+    rng = np.random.default_rng(4)
+    if effective_radius_given:
+        veh = veh.replace(tire={"effective_rolling_radius": veh.tire.unloaded_radius - 0.01})
+    p = pm.pack_params(veh)
+    for name, x in corner_case_states(rng, p):
+        u = random_input(rng)
+        for analytic, fun in ((pm.jacobian, pm.f),
+                              (pm.measurement_jacobian, pm.measurement_function)):
+            jac = analytic(x, u, p)
+            jac_fd = finite_difference(lambda xx, u=u, fun=fun: fun(xx, u, p), x)
+            scale = np.abs(jac_fd).max(axis=1, keepdims=True) + 1e-9
+            assert np.all(np.abs(jac - jac_fd) <= 1e-5 * scale + 1e-9), (name, analytic)
 
 
 def test_measurement_jacobian_matches_finite_differences(params):
@@ -271,3 +318,21 @@ def test_rolling_pseudo_measurement_jacobian_and_meaning(params):
     x[S.HEAVE:S.ROLL_RATE + 1] = 0.0
     u[U.BRAKE_TORQUE_RL] = x[S.RADIUS_RL] * params[P.MU_PRIOR_FL + 2] * fz
     assert _rolling(x, u, params, 2)[2] > 30.0 * sig0
+
+
+def test_each_axles_force_pitches_the_body_about_its_own_cg_height(veh):
+    """As in the simulator: a wheel's body-x force pitches with the arm h_i + R_i, less the
+    unsprung masses' inertia (m_u h at the wheel centres); h_f != h_r, each axle its own."""
+    car = veh.replace(geometry={"cg_height_front": 0.45, "cg_height_rear": 0.62})
+    p = pm.pack_params(car)
+    u = np.zeros(N_INPUTS)
+    base = np.zeros(N_STATES)
+    base[S.RADIUS_FL:S.RADIUS_RR + 1] = 0.3
+    m = car.mass
+    unsprung_arm = 2 * (m.unsprung_front * 0.45 + m.unsprung_rear * 0.62)
+    for wheel, height in ((0, 0.45), (2, 0.62)):
+        x = base.copy()
+        x[S.FX_FL + wheel] = -1000.0
+        moment = pm.f(x, u, p)[S.PITCH_RATE] * car.inertia.pitch
+        assert moment == pytest.approx((height + 0.3) * 1000.0 - 1000.0 / m.total
+                                       * unsprung_arm, rel=1e-9), wheel

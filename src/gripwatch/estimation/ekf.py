@@ -16,7 +16,10 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
   of every update.
 - Tire-prior pseudo-measurements (process_model.py) alternate between the axles: the front
   wheels' on even updates, the rear's on odd ones, each with twice its variance -- the same
-  information per second at half the cost (``ALTERNATE_PRIORS``). A wheel's longitudinal
+  information per second at half the cost (``ALTERNATE_PRIORS``). Every pseudo-measurement's
+  variance also scales as 0.01 s over the interval since the last update
+  (``P.UPDATE_INTERVAL``, :func:`_interval_scale`): the same information per second at any
+  log rate, since a tire model's error is slow, not new at every sample. A wheel's longitudinal
   prior is skipped while its speed sensor is used and it is not near lock: eq. (7) then ties
   its force to the measured spin and the torques, better than a guessed tire curve does.
 - A wheel without a speed sensor in the log (the paper's set) gets the rolling
@@ -27,7 +30,10 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
   (chi-square, one degree of freedom; default 40, wheel speeds 400: a locking wheel outruns the
   model without being a faulty sensor) is rejected and counted; after
   ``MAX_CONSECUTIVE_REJECTS`` rejections in a row it is accepted again, so a filter that has
-  drifted recovers. A tire prior beyond its gate (9) is not rejected but down-weighted (its
+  drifted recovers. A wheel speed beyond its gate a second time in a row is taken as a jump
+  of that tire's force instead (:func:`_force_reset`: variance added along the force and the
+  spin it drives until the innovation sits on the gate; a one-sample spike is still
+  rejected). A tire prior beyond its gate (9) is not rejected but down-weighted (its
   variance raised until the innovation sits on the gate), so an inconsistent prior stops
   pulling.
 - Dropouts: a NaN in ``z`` skips that measurement.
@@ -86,7 +92,8 @@ compiled.refresh_cache(__file__, [pm])
 
 __all__ = [
     "FilterTuning", "MAX_CONSECUTIVE_REJECTS", "MEASUREMENT_NAMES", "N_MEAS", "N_STATES",
-    "STATE_NAMES", "S", "U", "Z", "STATUS_DOWNWEIGHTED", "STATUS_REJECTED", "STATUS_SKIPPED",
+    "STATE_NAMES", "S", "U", "Z", "STATUS_DOWNWEIGHTED", "STATUS_FORCE_RESET", "STATUS_REJECTED",
+    "STATUS_SKIPPED", "N_STATUS",
     "STATUS_USED", "initial_state", "input_mask", "make_workspace", "measurement_vector",
     "input_vector", "pack_params", "predict", "predict_numpy", "sensor_mask", "update",
     "update_numpy",
@@ -96,14 +103,19 @@ ALTERNATE_PRIORS = True
 """Apply the front wheels' tire priors on even updates and the rear's on odd ones, each with
 twice the variance (the same information per second, half the cost)."""
 MAX_CONSECUTIVE_REJECTS = 3  # then accept: a filter that drifted recovers
+WHEEL_SPEED_REJECTS_BEFORE_RESET = 1  # a one-sample spike is rejected; then the force jumps
 STATUS_SKIPPED = 0
 STATUS_USED = 1
 STATUS_REJECTED = 2
 STATUS_DOWNWEIGHTED = 3
+STATUS_FORCE_RESET = 4  # a wheel speed beyond its gate, taken as the tire force's jump
+N_STATUS = 5
 
 _GROUP = 4  # scalar updates applied to P together
 _ROLLING_SLIP_STD = int(pm.P.ROLLING_SLIP_STD)
 _CORNERING = int(S.CORNERING_STIFFNESS)
+_UPDATE_INTERVAL = int(pm.P.UPDATE_INTERVAL)
+_PRIOR_REFERENCE_INTERVAL = pm.PRIOR_REFERENCE_INTERVAL
 _V_K = 4  # workspace vector rows: gains, T = total K - b, and b of the pending rows
 _V_T = _V_K + _GROUP
 _V_B = _V_T + _GROUP
@@ -300,6 +312,54 @@ def _clamp_state(x, p):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def _interval_scale(p):
+    """Factor on a pseudo-measurement's variance for the interval since the last update.
+
+    The tire priors and the rolling pseudo-measurement stand for a model, whose error is slow:
+    applied at every update with a fixed variance, their weight would grow with the log's
+    rate (measured: the roll RMSE of a ramp steer 0.22 deg at 100 Hz, 0.39 at 200). Their
+    variance holds at ``PRIOR_REFERENCE_INTERVAL`` and scales as its ratio to the interval,
+    within [0.1, 10] (a pause counts as at most ten reference intervals).
+    """
+    interval = p[_UPDATE_INTERVAL]
+    if not interval > 0.0:
+        return 1.0
+    scale = _PRIOR_REFERENCE_INTERVAL / interval
+    if scale < 0.1:
+        return 0.1
+    if scale > 10.0:
+        return 10.0
+    return scale
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def _force_reset(i, nu, total, gate, a, p, rejected):
+    """Variance to add along wheel i's longitudinal force for a wheel speed beyond its gate.
+
+    A wheel speed sensor rarely lies for two samples in a row; the wheel's model does: a
+    wheel that lands after lift-off, or starts to lock, sees its tire force reverse within
+    a few samples (measured: +8 kN to -8 kN in 30 ms), which the force's random walk cannot
+    follow, and its spin then departs from the measured one by 20 rad/s in one interval.
+    Rejecting the reading let the filter drift further, and its eventual acceptance, with
+    the covariance still tight, threw the force the wrong way (-12.7 kN against +6.6 kN).
+    Instead the innovation is taken as a jump of the force over the last interval: process
+    noise ``bump`` along v = e_Fx + c e_omega, c = (d omega' / d Fx) * the time since the
+    wheel's speed was last taken (the ``rejected`` intervals before this one too; ``a``, the
+    last prediction's Jacobian), sized so that the innovation comes down to the ``gate``
+    (an undershoot, which the update and the next samples finish, rather than an overshoot
+    where the force changed within the interval). Returns (bump, c); bump 0 where the spin
+    does not depend on the force (a locked wheel) or before any prediction.
+    """
+    c = a[S.OMEGA_FL + i, S.FX_FL + i] * p[_UPDATE_INTERVAL] * (1.0 + rejected)
+    if not abs(c) > 1e-9:
+        return 0.0, 0.0
+    excess = nu * nu / gate - total
+    if not excess > 0.0:
+        return 0.0, 0.0
+    return excess / (c * c), c
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _wheel_speed_holds_fx(i, x, status):
     """Whether wheel i's longitudinal force needs no tire prior this update.
 
@@ -410,6 +470,8 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
             r += sig * sig
             if ALTERNATE_PRIORS:
                 r *= 2.0  # applied every other step: same information per second
+        if pseudo:
+            r *= _interval_scale(p)
         # b = P h', with P as the pending rows leave it: P_stored + sum_j K_j T_j' - B_j K_j'
         for c in range(n):
             b[c] = 0.0
@@ -439,7 +501,32 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
         if rolling:
             g = gate[Z.FX_PRIOR_FL]  # a prior's gate: down-weighted, never rejected
         if g > 0.0 and d2 > g:
-            if pseudo:
+            bump = 0.0
+            if (not pseudo and Z.OMEGA_FL <= k <= Z.OMEGA_RR
+                    and iwork[_I_REJ + k] >= WHEEL_SPEED_REJECTS_BEFORE_RESET):
+                bump, c = _force_reset(k - Z.OMEGA_FL, nu, total, g, mats[0], p,
+                                       iwork[_I_REJ + k])
+            if bump > 0.0:
+                # P += bump v v', v = e_Fx + c e_omega; b = P h' gains bump v (v h')
+                i_f = S.FX_FL + k - Z.OMEGA_FL
+                i_w = S.OMEGA_FL + k - Z.OMEGA_FL
+                vh = 0.0
+                for jj in range(nnz):
+                    if idx[jj] == i_f:
+                        vh += val[jj]
+                    elif idx[jj] == i_w:
+                        vh += c * val[jj]
+                P[i_f, i_f] += bump
+                P[i_f, i_w] += bump * c
+                P[i_w, i_f] += bump * c
+                P[i_w, i_w] += bump * c * c
+                b[i_f] += bump * vh
+                b[i_w] += bump * c * vh
+                s += bump * vh * vh
+                total = s + r
+                d2 = nu * nu / total
+                st = STATUS_FORCE_RESET
+            elif pseudo:
                 total = nu * nu / g
                 r = total - s
                 st = STATUS_DOWNWEIGHTED
@@ -460,6 +547,9 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
         # Joseph form for a scalar row h with gain K (b = P h', total = h P h' + r):
         # (I - K h) P (I - K h)' + K r K' = P - K b' - b K' + total K K'
         #                                 = P + K (total K - b)' - b K'
+        # With the exact gain T = total K - b is 0 and this is the short form; T is formed
+        # from the gain as computed, so the gain's rounding error dK enters P only as
+        # total dK dK' (second order), which is what the Joseph form buys over eq. (12)
         # held as (K, T = total K - b, b) and applied to P four rows at a time (one pass over
         # P per four rows instead of four passes)
         for c in range(n):
@@ -529,10 +619,12 @@ def _bound_numpy(P, var_bounds):
 
 
 def update_numpy(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, reject_counts=None,
-                 step=0):
+                 step=0, a_prev=None):
     """Same as :func:`update` with dense numpy products; returns (x, P, nis, n_used, status).
 
-    ``step`` is the number of updates before this one (the priors alternate between axles).
+    ``step`` is the number of updates before this one (the priors alternate between axles);
+    ``a_prev`` the process Jacobian of the last prediction (:func:`_force_reset`; None:
+    none, as in a fresh workspace).
     """
     n = x.shape[0]
     x = x.copy()
@@ -577,6 +669,8 @@ def update_numpy(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, reject_counts
             r += sigma_py(i, force - h, x, p, k >= 14) ** 2
             if ALTERNATE_PRIORS:
                 r *= 2.0
+        if pseudo:
+            r *= _pure_python(_interval_scale)(p)
         b = P @ hrow
         s = float(hrow @ b)
         nu = zk - h
@@ -587,7 +681,23 @@ def update_numpy(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, reject_counts
         st = STATUS_USED
         g = gate[Z.FX_PRIOR_FL] if rolling else gate[k]
         if g > 0.0 and d2 > g:
-            if pseudo:
+            bump = 0.0
+            if (not pseudo and Z.OMEGA_FL <= k <= Z.OMEGA_RR
+                    and reject_counts[k] >= WHEEL_SPEED_REJECTS_BEFORE_RESET
+                    and a_prev is not None):
+                bump, c = _pure_python(_force_reset)(k - Z.OMEGA_FL, nu, total, g, a_prev,
+                                                     p, reject_counts[k])
+            if bump > 0.0:
+                v = np.zeros(n)
+                v[S.FX_FL + k - Z.OMEGA_FL] = 1.0
+                v[S.OMEGA_FL + k - Z.OMEGA_FL] = c
+                P = P + bump * np.outer(v, v)
+                b = P @ hrow
+                s = float(hrow @ b)
+                total = s + r
+                d2 = nu * nu / total
+                st = STATUS_FORCE_RESET
+            elif pseudo:
                 total = nu * nu / g
                 r = total - s
                 st = STATUS_DOWNWEIGHTED

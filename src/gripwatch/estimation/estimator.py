@@ -36,8 +36,9 @@ Departures from the paper:
   back as the friction the filter's tire prior assumes (``P.MU_PRIOR_XX``,
   ``feedback_mu``), a wheel not yet identified taking the best identified wheel's, so that
   the prior saturates near the road's real limit;
-- a peak-friction update is skipped while the filter rejects that wheel's speed (a transient
-  it does not follow), and the force's variance there includes ``force_lag`` times its rate.
+- a peak-friction update is skipped while the filter rejects that wheel's speed or resets
+  its force (a transient it does not follow), and the force's variance there includes
+  ``force_lag`` times its rate.
 - the vehicle's mass is estimated online (not in the paper; :func:`rls.mass_update`): each
   wheel's longitudinal force from its spin, eq. (7), with the logged drive and brake torques
   and the measured wheel speed, summed against ``m a_x`` plus the aerodynamic drag (its
@@ -103,6 +104,7 @@ N_MISC = 8
  C_PITCH_DYN, C_SPLIT_KY_PEAK, C_SPLIT_STD, C_ATTITUDE_STD) = range(18)
 N_CFG = 18
 Z_OMEGA = int(pm.Z.OMEGA_FL)
+_PRIOR_REFERENCE_INTERVAL = pm.PRIOR_REFERENCE_INTERVAL
 Z_AX = int(pm.Z.AX)
 U_DRIVE = int(pm.U.DRIVE_TORQUE_FL)
 U_BRAKE = int(pm.U.BRAKE_TORQUE_FL)
@@ -417,6 +419,7 @@ def run_kernel(
                     clock[K_MU_STALE + i] = 1.0
             clock[K_STARTED] = 1.0
         clock[K_T_PREV] = tk
+        p[P.UPDATE_INTERVAL] = dt if dt > 0.0 else _PRIOR_REFERENCE_INTERVAL
         nis, n_used = ekf.update(x, cov, z[k], z_valid, uk, p, r_diag, gate, var_bounds,
                                  ws, status)
         for j in range(uk.shape[0]):
@@ -577,7 +580,8 @@ def run_kernel(
                 elapsed = tk - clock[K_PF_LAST + i]
                 # no update while the filter refuses this wheel's speed (a transient it does
                 # not follow: its force and slip are not to be trusted)
-                if vxw > min_speed and status[Z_OMEGA + i] != ekf.STATUS_REJECTED:
+                if vxw > min_speed and (status[Z_OMEGA + i] != ekf.STATUS_REJECTED
+                                        and status[Z_OMEGA + i] != ekf.STATUS_FORCE_RESET):
                     ix = S.FX_FL + i
                     if fres > 1e-6:
                         fvar = (fx * fx * cov[ix, ix] + fy * fy * fy_split[1, i]) / (fres * fres)
@@ -876,7 +880,7 @@ class Estimator:
         self.ws = ekf.make_workspace()
         self.u_prev = np.zeros(N_INPUTS)
         self.status = np.zeros(N_MEAS, dtype=np.int64)
-        self.status_counts = np.zeros((N_MEAS, 4), dtype=np.int64)
+        self.status_counts = np.zeros((N_MEAS, ekf.N_STATUS), dtype=np.int64)
         self.pf_p = pf.pack_peak_friction(self.tuning.peak)
         self.mus = pf.mu_grid(self.pf_p)
         self.pf_state = pf.new_peak_friction_state(self.pf_p)
@@ -1018,6 +1022,9 @@ class Estimator:
             "downweighted_priors": {
                 names[k]: int(self.status_counts[k, ekf.STATUS_DOWNWEIGHTED])
                 for k in range(N_MEAS) if self.status_counts[k, ekf.STATUS_DOWNWEIGHTED]},
+            "force_resets": {
+                names[k]: int(self.status_counts[k, ekf.STATUS_FORCE_RESET])
+                for k in range(N_MEAS) if self.status_counts[k, ekf.STATUS_FORCE_RESET]},
             "used": {names[k]: int(self.status_counts[k, ekf.STATUS_USED])
                      for k in range(N_MEAS) if self.status_counts[k, ekf.STATUS_USED]},
             "samples": int(self.samples),

@@ -261,10 +261,17 @@ class P(IntEnum):
     ROLLING_SLIP_STD = 60     # slip sigma of the rolling pseudo-measurement (<= 0: off)
     ROAD_FORCE = 61           # N, road load that does not grow with speed (grade; callers set it)
     TAU_CORNERING = 62        # s, the cornering-stiffness state relaxes to C_ALPHA so slowly
-    N = 63
+    UPDATE_INTERVAL = 63      # s, time since the previous update (callers set it; see ekf)
+    N = 64
 
 
 N_PARAMS = int(P.N)
+
+PRIOR_REFERENCE_INTERVAL = 0.01
+"""s, the update interval at which the pseudo-measurements' sigmas hold as stated (100 Hz):
+a tire prior is a slow model error, not a new independent reading at every sample, so its
+variance scales with this over the actual interval (the same information per second at any
+log rate)."""
 
 
 @dataclass(frozen=True)
@@ -400,6 +407,7 @@ def pack_params(vehicle, tuning=None) -> np.ndarray:
     p[P.ROLLING_SLIP_STD] = mt.rolling_slip_std
     p[P.ROAD_FORCE] = 0.0
     p[P.TAU_CORNERING] = mt.tau_cornering_stiffness
+    p[P.UPDATE_INTERVAL] = PRIOR_REFERENCE_INTERVAL
     return p
 
 
