@@ -136,10 +136,12 @@ def test_a_long_gap_restarts_the_filter_instead_of_integrating_across_it(files, 
     assert main(["estimate", str(short), "--out", str(out)]) == 0  # warm
     capsys.readouterr()
     t0 = time.perf_counter()
-    with pytest.warns(UserWarning, match="the filter restarts"):
-        assert main(["estimate", str(gap), "--out", str(out)]) == 0
+    assert main(["estimate", str(gap), "--out", str(out)]) == 0
     took = time.perf_counter() - t0
-    assert "restarted after 1 gap" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "restarted after 1 gap" in captured.out
+    # the command line prints a warning as its own line, not Python's source location
+    assert "gripwatch estimate: warning:" in captured.err and "the filter restarts" in captured.err
     assert took < 5.0  # 1e6 sub-steps would take far longer on any machine
     est = pd.read_csv(out)
     after = est.iloc[150:]

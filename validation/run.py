@@ -9,7 +9,9 @@
 3. Detection against the truth: episodes detected, missed, false alarms, warning lead
    times; the benign ten-minute drive.
 4. Grades: braking, a lane change and a ramp steer on 4 % up and down against the flat road.
-5. An independent car on more maneuvers: logs of the CommonRoad multi-body model
+5. Filter consistency on the simulator's logs: NEES and NIS over 50 Monte Carlo runs
+   (``validation/consistency.py``).
+6. An independent car on more maneuvers: logs of the CommonRoad multi-body model
    (``validation/independent_model.py``, needs ``pip install commonroad-vehicle-models``;
    its logs are cached in ``validation/.cache``), estimated with the reference logs' vehicle
    file.
@@ -287,6 +289,11 @@ def main(argv=None) -> int:
         print(f"\n### Accuracy, {sensors} sensor set{seeds}\n\n{table}\n")
         if sensors == "standard" and len(args.seeds) == 1:
             print(f"Per run (standard sensors):\n\n{per_run_table(runs)}\n")
+    if not args.quick:
+        from consistency import consistency
+
+        print("\n### Filter consistency on the simulator\n")
+        print(f"{consistency()}\n\n{consistency(sensors='paper')}\n")
     print(f"\n### Reference logs (independent multibody model)\n\n{reference_logs()}\n")
     print(f"\n### Detection against the truth\n\n{detection()}\n")
     print(f"\n### Grades\n\n{grades()}\n")

@@ -135,6 +135,14 @@ def estimate_one(log_path: str | Path, out: str | Path, vehicle: Vehicle | str |
                               "road_force_n": round(result.info["road_force_final"], 1)}
     if result.info.get("restarts"):
         summary["restarts"] = result.info["restarts"]
+    if result.info.get("pauses"):
+        summary["pauses"] = result.info["pauses"]
+    by_column = {c: n for c, n in result.dropouts.items() if n}
+    if by_column:
+        summary["dropouts_by_column"] = by_column
+    # what these sensors leave unobserved, beyond what no sensor set sees (the lateral split)
+    summary["unobserved"] = [note for note in result.info.get("unobservable", [])[1:]
+                             if not note.startswith("vehicle mass at constant speed")]
     detected = None
     if events is not None:
         detected = _detect(result.frame, thresholds, car)
@@ -194,8 +202,13 @@ def estimate_files(logs: Sequence[str | Path], out: str | Path, vehicle=None,
         summary = estimate_one(paths[0], out, vehicle, sensors, metrics, events, thresholds,
                                mapping)
         return RunSummary(format_summary(summary))
-    from gripwatch.study.batch import estimate_batch
+    from gripwatch.study.batch import BATCH_FILE, estimate_batch
 
+    if metrics is not None or events is not None:
+        raise ValueError(
+            f"{len(paths)} logs: a batch writes each log's events beside its estimate"
+            f" (NAME.events.jsonl in {out}) and every log's metrics into {out}/{BATCH_FILE};"
+            " --events and --metrics name the files of one log")
     return estimate_batch(paths, out_dir=Path(out), vehicle=vehicle, sensors=sensors,
                           thresholds=thresholds, mapping=mapping, workers=workers)
 
@@ -208,6 +221,16 @@ def format_summary(summary: dict[str, Any]) -> str:
         lines.append(f"learnt at the end: mass {v['mass_kg']:.0f} +- {v['mass_std_kg']:.0f} kg,"
                      f" drag {v['drag_kg_per_m']:.2f} kg/m, road force {v['road_force_n']:.0f} N"
                      " (a grade's m g sin(theta), uphill positive)")
+    if summary.get("dropouts_by_column"):
+        worst = sorted(summary["dropouts_by_column"].items(), key=lambda kv: -kv[1])
+        lines.append("dropouts by column: " + ", ".join(f"{c} {n}" for c, n in worst[:6])
+                     + (" ..." if len(worst) > 6 else ""))
+    if summary.get("pauses"):
+        shown = ", ".join(f"{a:.6g}-{b:.6g} s" for a, b in summary["pauses"][:3])
+        lines.append(f"no samples in {len(summary['pauses'])} pause(s): {shown}"
+                     + (" ..." if len(summary["pauses"]) > 3 else ""))
+    for note in summary.get("unobserved", []):
+        lines.append(f"not observed with these sensors: {note}")
     if "restarts" in summary:
         first = summary["restarts"][0]
         lines.append(f"the filter restarted after {len(summary['restarts'])} gap(s) in the log "

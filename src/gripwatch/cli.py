@@ -12,6 +12,7 @@ import math
 import signal
 import sys
 import threading
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -234,8 +235,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    def show_warning(message, category, filename, lineno, file=None, line=None):
+        # a user's warning names the file and what is wrong, not gripwatch's source line
+        print(f"gripwatch {args.command}: warning: {message}", file=sys.stderr)
+
     try:
-        return COMMANDS[args.command](args)
+        with warnings.catch_warnings():
+            warnings.showwarning = show_warning
+            return COMMANDS[args.command](args)
     except (CommandError, ValueError, FileNotFoundError, ImportError, OSError) as exc:
         # ValueError covers the library's file errors (vehicle, log, scenario, thresholds).
         print(f"gripwatch {args.command}: error: {exc}", file=sys.stderr)

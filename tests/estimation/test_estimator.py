@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -83,7 +84,8 @@ def test_uneven_sample_times_and_dropouts(ramp):
     uneven = frame.iloc[keep].reset_index(drop=True)
     uneven.loc[100:140, ["omega_rr", "roll_rate"]] = np.nan
     full = estimate(frame, vehicle).frame.iloc[keep].reset_index(drop=True)
-    result = estimate(uneven, vehicle)
+    with pytest.warns(UserWarning, match="no samples between"):  # a 0.11 s hole, told
+        result = estimate(uneven, vehicle)
     part = result.frame
     assert result.dropouts["omega_rr"] == 41 and result.dropouts["roll_rate"] == 41
     assert np.isfinite(part["vx"]).all()
@@ -471,3 +473,31 @@ def test_a_landing_wheels_force_jump_is_followed_not_fought():
     static = nominal.mass.total * 9.81 * nominal.geometry.cg_to_rear_axle / (
         2 * nominal.geometry.wheelbase)
     assert np.sqrt(np.mean(fx_err ** 2)) < 0.2 * static  # 30 % before, 18 % now
+
+
+def test_a_pause_in_the_log_and_braking_without_brake_torques_are_told():
+    """A 0.5 s pause (shorter than max_gap, so no restart) and a braking log whose brake
+    torques are absent (the spec's default 0): the estimator says so, with the times."""
+    folder = REFERENCE_LOGS / "brake-mu0.8"
+    if not (folder / "log.csv").is_file():
+        pytest.skip("reference log brake-mu0.8 not available")
+    frame, vehicle = pd.read_csv(folder / "log.csv"), load_vehicle(folder / "vehicle.toml")
+    paused = frame[(frame["t"] < 2.0) | (frame["t"] >= 2.5)].reset_index(drop=True)
+    with pytest.warns(UserWarning, match=r"no samples between t = 1\.99-2\.5 s"):
+        result = estimate(paused, vehicle)
+    assert result.info["pauses"] == [(pytest.approx(1.99), pytest.approx(2.5))]
+    unbraked = frame.drop(columns=[c for c in frame if c.startswith("brake_torque_")])
+    with pytest.warns(UserWarning, match="no brake torques .* decelerates"):
+        result = estimate(unbraked, vehicle)
+    assert any("brake torques" in note for note in result.info["unobservable"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the log as it is: neither
+        result = estimate(frame, vehicle)
+    assert result.info["pauses"] == [] and result.info["implausible"] == []
+
+
+def test_a_log_too_short_to_settle_says_so(ramp):
+    frame, vehicle = ramp
+    with pytest.warns(UserWarning, match="5 sample.*too short"):
+        result = estimate(frame.iloc[:5], vehicle)
+    assert len(result.frame) == 5

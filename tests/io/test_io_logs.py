@@ -471,3 +471,46 @@ def test_several_outputs_are_written_together_or_not_at_all(tmp_path):
     # refused before any temporary file is made
     with pytest.raises(ValueError, match="same file"), atomic_outputs([events, events]):
         pass
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_a_required_sensor_without_any_value_is_refused(tmp_path, frame, suffix):
+    frame["yaw_rate"] = np.nan
+    with pytest.raises(LogFormatError, match="required column 'yaw_rate' has no value") as exc:
+        read_log(write_table(frame, tmp_path / f"empty{suffix}"))
+    assert exc.value.column == "yaw_rate"
+
+
+def test_an_optional_sensor_without_any_value_is_taken_as_absent(frame):
+    """Not a whole log of dropouts: the estimator would coast on wheel speeds it has not."""
+    for w in ("fl", "fr", "rl", "rr"):
+        frame[f"omega_{w}"] = np.nan
+    frame.loc[3, "ay"] = np.nan  # a real dropout stays one
+    with pytest.warns(UserWarning, match="taken as absent"):
+        log = validate_frame(frame)
+    assert "omega_fl" not in log.frame and "omega_fl" not in log.dropouts
+    assert "omega_fl" not in log.optional_present
+    assert log.dropouts["ay"] == 1
+
+
+@pytest.mark.parametrize("sep, name", [(";", "semicolon"), ("\t", "tab")])
+def test_a_log_with_another_separator_is_named_so(tmp_path, frame, sep, name):
+    path = tmp_path / "other.csv"
+    frame.to_csv(path, sep=sep, index=False)
+    with pytest.raises(LogFormatError, match=f"looks {name}-separated"):
+        read_log(path)
+
+
+def test_float32_epoch_times_are_refused_with_the_reason(tmp_path, frame):
+    frame["t"] = (frame["t"] + 1.7e9).astype(np.float32)
+    path = tmp_path / "f32.parquet"
+    frame.to_parquet(path)
+    with pytest.raises(LogFormatError, match="float32: at t = 1.7e.09 s it tells times apart"):
+        read_log(path)
+
+
+def test_epoch_times_in_messages_keep_their_digits(frame):
+    frame["t"] = frame["t"] + 1.7e9
+    frame.loc[5, "t"] = frame.loc[4, "t"]
+    with pytest.raises(LogFormatError, match=r"t=1700000000\.\d{3} s\): previous row 5 has"):
+        validate_frame(frame)

@@ -40,6 +40,8 @@ def test_batch_over_a_folder(log_folder, tmp_path):
         assert isinstance(read_events(out / f"{stem}.events.jsonl"), list)
     assert not (out / "c-corrupt.estimate.parquet").exists()
     assert "3 logs" in text and "1 failed" in text
+    # the failure in full, not cut at the table's width
+    assert f"failed: {bad['log']}: {bad['error']}" in text
 
     again = estimate_batch(expand_logs([log_folder]), out, workers=1, progress=False)
     assert "0 chunks run, 1 resumed" in again
@@ -79,3 +81,17 @@ def test_the_command_line_estimates_a_folder(log_folder, tmp_path, capsys):
     good.mkdir()
     (good / "a-step.parquet").write_bytes((log_folder / "a-step.parquet").read_bytes())
     assert main(["estimate", str(good), "--out", str(tmp_path / "cli2"), "--workers", "1"]) == 0
+
+
+def test_a_batch_refuses_the_options_of_one_log(log_folder, tmp_path, capsys):
+    """--metrics and --events name one log's files: silently ignored in a batch before."""
+    from gripwatch.cli import main
+
+    log_folder, _ = log_folder
+    for option in ("--metrics", "--events"):
+        target = tmp_path / ("m.json" if option == "--metrics" else "e.jsonl")
+        assert main(["estimate", str(log_folder), "--out", str(tmp_path / "o"), option,
+                     str(target)]) == 1
+        err = capsys.readouterr().err
+        assert "batch.parquet" in err and "--metrics name the files of one log" in err
+        assert not (tmp_path / "o").exists()

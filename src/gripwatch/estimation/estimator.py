@@ -82,7 +82,7 @@ import pandas as pd
 from numba import njit
 
 from gripwatch import compiled
-from gripwatch.estimation import ekf, rls
+from gripwatch.estimation import ekf, plausibility, rls
 from gripwatch.estimation import normal_forces as nf
 from gripwatch.estimation import peak_friction as pf
 from gripwatch.estimation import process_model as pm
@@ -1059,6 +1059,16 @@ def _as_sensor_log(log):
     raise TypeError(f"log must be a SensorLog, a DataFrame or a path, got {type(log).__name__}")
 
 
+def _pauses(t: np.ndarray, typical: float, max_gap: float) -> list[tuple[float, float]]:
+    """(start, end) of the intervals without samples longer than 5 typical intervals and
+    0.1 s, up to ``max_gap`` (beyond it the filter restarts, and says so)."""
+    if typical <= 0.0 or len(t) < 2:
+        return []
+    dt = np.diff(t)
+    long = np.flatnonzero((dt > max(5.0 * typical, 0.1)) & (dt <= max_gap))
+    return [(float(t[k]), float(t[k + 1])) for k in long]
+
+
 def estimate(log, vehicle=None, sensors: str = "standard",
              tuning: EstimatorTuning | None = None) -> EstimateResult:
     """Estimate states, tire forces, normal forces and friction over a whole sensor log.
@@ -1089,6 +1099,29 @@ def estimate(log, vehicle=None, sensors: str = "standard",
             f"{slog.source}: column 't': the median interval between samples is "
             f"{typical:.6g} s, longer than max_gap ({est.tuning.max_gap:g} s): t must be in "
             "seconds (is it in milliseconds?)")
+    decelerating = _unexplained_deceleration(frame, est.u_mask, est.vehicle.mass.total,
+                                             est.vehicle.tire.unloaded_radius)
+    if decelerating is not None:
+        warnings.warn(f"{slog.source}: the log has no brake torques (brake_torque_XX, taken as"
+                      f" 0), yet the car decelerates by more than 2 m/s^2 from t ="
+                      f" {decelerating:.6g} s: the wheels' longitudinal forces, the friction"
+                      " and the mass are wrong there; log the brake torques", stacklevel=2)
+    tire = est.vehicle.tire
+    implausible = plausibility.implausible_sensors(
+        frame, tire.effective_rolling_radius or tire.unloaded_radius,
+        est.vehicle.geometry.wheelbase)
+    for note in implausible:
+        warnings.warn(f"{slog.source}: {note}", stacklevel=2)
+    if n and t[-1] - t[0] < 1.0:
+        warnings.warn(f"{slog.source}: the log is {n} sample(s), {t[-1] - t[0]:.3g} s long:"
+                      " too short for the filter to settle or the friction to be identified"
+                      " (the estimate stays near its priors)", stacklevel=2)
+    pauses = _pauses(t, typical, est.tuning.max_gap)
+    if pauses:
+        shown = ", ".join(f"{a:.6g}-{b:.6g} s" for a, b in pauses[:5])
+        more = f" and {len(pauses) - 5} more" if len(pauses) > 5 else ""
+        warnings.warn(f"{slog.source}: no samples between t = {shown}{more} (the filter"
+                      " predicts across a pause, on the last inputs)", stacklevel=2)
     if n:
         est._start(frame.iloc[0])
         t1 = time.perf_counter()
@@ -1116,6 +1149,8 @@ def estimate(log, vehicle=None, sensors: str = "standard",
     info["total_seconds"] = time.perf_counter() - t0
     info["unobservable"] = _unobservable(sensors, est)
     info["restarts"] = list(est.restarts)
+    info["pauses"] = pauses
+    info["implausible"] = implausible
     info["mass_observable"] = est.mass_observable
     info["mass_final"] = float(est.mass_state[rls.ME_M])
     info["drag_final"] = float(est.mass_state[rls.ME_C])
@@ -1136,4 +1171,33 @@ def _unobservable(sensors: str, est: Estimator) -> list[str]:
         notes.append("roll (model only, no roll rate)")
     if not est.z_valid[pm.Z.PITCH_RATE]:
         notes.append("pitch (model only, no pitch rate)")
+    if not est.u_mask[pm.U.BRAKE_TORQUE_FL:pm.U.BRAKE_TORQUE_RR + 1].any():
+        notes.append("brake torques (none in the log: taken as 0, the spec's default)")
     return notes
+
+
+def _unexplained_deceleration(frame: pd.DataFrame, u_mask: np.ndarray,
+                              mass: float, radius: float) -> float | None:
+    """Start of 0.5 s of braking (ax below -2 m/s^2) that the log's torques do not explain,
+    when it has no brake torques: the spec takes them as 0, and the filter then puts the
+    deceleration's force where eq. (7) allows none."""
+    if u_mask[pm.U.BRAKE_TORQUE_FL:pm.U.BRAKE_TORQUE_RR + 1].any() or len(frame) < 3:
+        return None
+    t = frame["t"].to_numpy(dtype=float)
+    ax = pd.Series(frame["ax"].to_numpy(dtype=float)).rolling(5, center=True,
+                                                               min_periods=1).median()
+    drive = np.zeros(len(frame))
+    for w in WHEEL_NAMES:
+        if f"drive_torque_{w}" in frame:
+            drive += np.nan_to_num(frame[f"drive_torque_{w}"].to_numpy(dtype=float))
+    # a negative drive torque (engine braking, regeneration) explains its share
+    braking = (ax.to_numpy() < -2.0) & (drive > 0.5 * mass * ax.to_numpy() * radius)
+    start = None
+    for k in range(len(t)):
+        if not braking[k]:
+            start = None
+        elif start is None:
+            start = k
+        elif t[k] - t[start] >= 0.5:
+            return float(t[start])
+    return None

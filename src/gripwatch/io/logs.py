@@ -74,6 +74,7 @@ import os
 import re
 import tempfile
 import tomllib
+import warnings
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -284,10 +285,15 @@ def load_mapping(mapping: str | os.PathLike | Mapping[str, Any]) -> ChannelMappi
 # ------------------------------------------------------------------------------------------
 # Validation
 # ------------------------------------------------------------------------------------------
+def _time_text(t: float) -> str:
+    """A time with the digits that tell two samples apart (Unix-epoch times too)."""
+    return f"{t:.3f}" if abs(t) >= 1e4 else f"{t:.6g}"
+
+
 def _at(i: int, t: np.ndarray | None) -> str:
     """'row 17 (t=0.16 s)' for 0-based position i."""
     if t is not None and i < len(t) and math.isfinite(t[i]):
-        return f"row {i + 1} (t={t[i]:.6g} s)"
+        return f"row {i + 1} (t={_time_text(t[i])} s)"
     return f"row {i + 1}"
 
 
@@ -335,7 +341,7 @@ def _check_time(t: np.ndarray, source: str) -> None:
             i = int(np.flatnonzero(bad)[0]) + 1
             raise LogFormatError(
                 f"column {name!r}: not strictly increasing at {_at(i, t)}: previous row "
-                f"{i} has t={t[i - 1]:.6g} s", source=source, column=name, row=i + 1)
+                f"{i} has t={_time_text(t[i - 1])} s", source=source, column=name, row=i + 1)
 
 
 def _check_bounds(arr: np.ndarray, name: str, source: str, t: np.ndarray) -> None:
@@ -377,6 +383,12 @@ def _validate(df: pd.DataFrame, source: str, scale: Mapping[str, float] | None) 
         raise LogFormatError("no data rows", source=source)
     scale = scale or {}
 
+    if df[TIME.name].dtype == np.float32 and np.nanmax(np.abs(df[TIME.name])) > 1e5:
+        raise LogFormatError(
+            f"column 't' is float32: at t = {float(np.nanmax(np.abs(df[TIME.name]))):.4g} s it"
+            " tells times apart only to about"
+            f" {float(np.spacing(np.nanmax(np.abs(df[TIME.name])))):.3g} s; store t as float64"
+            " (or as seconds since the log's start)", source=source, column=TIME.name)
     t = _as_float(df[TIME.name], TIME.name, source, None)
     if TIME.name in scale:
         t = t * scale[TIME.name]
@@ -384,6 +396,7 @@ def _validate(df: pd.DataFrame, source: str, scale: Mapping[str, float] | None) 
 
     converted: dict[str, np.ndarray] = {TIME.name: t}
     dropouts: dict[str, int] = {}
+    empty: list[str] = []
     for name in df.columns:
         if name == TIME.name or name not in SENSOR_LOG_COLUMNS:
             continue
@@ -391,9 +404,23 @@ def _validate(df: pd.DataFrame, source: str, scale: Mapping[str, float] | None) 
         if name in scale:
             arr = arr * scale[name]
         _check_bounds(arr, name, source, t)
+        if name in SENSOR_COLUMN_NAMES and len(arr) and np.isnan(arr).all():
+            # a sensor the logger lists but never recorded: not a whole log of dropouts
+            # (the estimator would coast on a sensor it does not have)
+            if name in REQUIRED_COLUMNS:
+                raise LogFormatError(
+                    f"required column {name!r} has no value: all {len(arr)} of its cells are"
+                    " empty", source=source, column=name)
+            empty.append(name)
+            continue
         converted[name] = arr
         if name in SENSOR_COLUMN_NAMES:
             dropouts[name] = int(np.count_nonzero(np.isnan(arr)))
+    if empty:
+        warnings.warn(f"{source}: column(s) {empty} have no value in any row; taken as absent"
+                      " (a torque as 0, the spec's default; a sensor as not fitted)",
+                      stacklevel=3)
+        df = df.drop(columns=empty)
 
     # A shallow copy (copy-on-write): only the columns that needed converting are replaced,
     # so a frame that is already float64 costs no copy.
@@ -436,6 +463,13 @@ def _csv_header(path: Path, source: str) -> list[str]:
 def _read_csv(path: Path, source: str, rename: Mapping[str, str],
               known: Mapping[str, Any] = SENSOR_LOG_COLUMNS) -> pd.DataFrame:
     header = _csv_header(path, source)
+    if len(header) == 1:
+        for sep, name in ((";", "semicolon"), ("\t", "tab")):
+            if sep in header[0]:
+                raise LogFormatError(
+                    f"the header is one column, {header[0][:60]!r}: the file looks"
+                    f" {name}-separated; the log format is CSV with ',' between fields and"
+                    " '.' as the decimal point", source=source)
     if len(set(header)) != len(header):
         dup = sorted({n for n in header if header.count(n) > 1})
         raise LogFormatError(f"duplicate column(s) {dup} in the header", source=source,
@@ -468,7 +502,11 @@ def _read_csv(path: Path, source: str, rename: Mapping[str, str],
             dtype={h: str for h in numeric}, low_memory=False,
         )
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise LogFormatError(f"cannot parse CSV: {exc}", source=source) from None
+        hint = ""
+        if "Expected" in str(exc) and "fields" in str(exc):
+            hint = (" (more fields than the header's: a decimal comma? the log format"
+                    " writes '.' as the decimal point)")
+        raise LogFormatError(f"cannot parse CSV: {exc}{hint}", source=source) from None
 
 
 def _read_parquet(path: Path, source: str) -> pd.DataFrame:
@@ -659,6 +697,12 @@ def read_estimate(path: str | os.PathLike) -> pd.DataFrame:
                              source=source, column=missing[0])
     if len(df) == 0:
         raise LogFormatError("no data rows", source=source)
+    if df[TIME.name].dtype == np.float32 and np.nanmax(np.abs(df[TIME.name])) > 1e5:
+        raise LogFormatError(
+            f"column 't' is float32: at t = {float(np.nanmax(np.abs(df[TIME.name]))):.4g} s it"
+            " tells times apart only to about"
+            f" {float(np.spacing(np.nanmax(np.abs(df[TIME.name])))):.3g} s; store t as float64"
+            " (or as seconds since the log's start)", source=source, column=TIME.name)
     t = _as_float(df[TIME.name], TIME.name, source, None)
     _check_time(t, source)
     df = df.copy(deep=False)

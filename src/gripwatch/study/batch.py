@@ -183,11 +183,17 @@ def format_batch(frame: pd.DataFrame, where: str, computed: int, resumed: int, w
     rows = [["log", "samples", "events", "seconds", "result"]]
     for _, r in frame.head(max_rows).iterrows():
         rows.append([Path(r["log"]).name, str(int(r["samples"])), str(int(r["events"])),
-                     f"{r['seconds']:.2f}", r["error"][:70] if r["error"] else "ok"])
+                     f"{r['seconds']:.2f}", "failed (below)" if r["error"] else "ok"])
     widths = [max(len(r[j]) for r in rows) for j in range(len(rows[0]))]
     lines += ["  ".join(c.ljust(widths[j]) if j in (0, 4) else c.rjust(widths[j])
                         for j, c in enumerate(r)) for r in rows]
     if len(frame) > max_rows:
         lines.append(f"... and {len(frame) - max_rows} more")
+    # each failure in full: the message names the file, the column and the row
+    for _, r in failed.head(max_rows).iterrows():
+        lines.append(f"failed: {r['log']}: {r['error']}")
+    if len(failed) > max_rows:
+        lines.append(f"... and {len(failed) - max_rows} more failures (the error column of"
+                     f" {target.name})")
     lines.append(f"wrote {target}")
     return "\n".join(lines)

@@ -1,0 +1,132 @@
+"""Checks that a log's sensors agree with each other as a car's do, before estimating.
+
+A sensor in the wrong unit or sign convention is inside the physical bounds the log reader
+checks (speed in km/h, wheel speeds in rpm, a yaw rate in deg/s, ay with y to the right,
+the steering-wheel angle for the road-wheel angle), and the estimator then computes
+confident nonsense from it. Three kinematic relations a moving car obeys whatever its
+tires do show these, each over the whole log (medians, so a slide or a few bad samples do
+not trip them):
+
+- a rolling wheel's rim speed is the car's: omega R / V near 1 (0.10 off for a spinning or
+  locked wheel, not 9.55 as in rpm or 0.28 as with V in km/h);
+- in a steady turn ay = dvy/dt + r V with dvy/dt near 0: ay / (r V) near 1 where the car
+  does not slide, not -1 (a y-right sign) nor 1/57 (r in deg/s);
+- the steering angle needed for a turn is the kinematic L r / V plus the understeer's
+  share (Gillespie 1992, eq. 6-15): delta V / (L r) between about 0.5 and 4, not the
+  steering ratio of 12-20 of a steering-wheel angle.
+
+Each gives a message naming the column and the likely cause; the estimator warns with it.
+Quantiles, not means, judge the turns: a sliding car and a saturated front axle break the
+relations for part of a log without anything being wrong with the sensors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from gripwatch.wheels import WHEEL_NAMES
+
+MIN_SAMPLES = 50
+"""Samples that must meet a check's conditions (moving, turning) before it judges."""
+
+
+def _ratios(num: np.ndarray, den: np.ndarray, mask: np.ndarray) -> np.ndarray | None:
+    keep = mask & np.isfinite(num) & np.isfinite(den) & (np.abs(den) > 0)
+    if np.count_nonzero(keep) < MIN_SAMPLES:
+        return None
+    return num[keep] / den[keep]
+
+
+def _smooth(values: np.ndarray, samples: int) -> np.ndarray:
+    return pd.Series(values).rolling(samples, center=True, min_periods=1).mean().to_numpy()
+
+
+def implausible_sensors(frame: pd.DataFrame, rolling_radius: float,
+                        wheelbase: float) -> list[str]:
+    """Messages for the sensors whose values disagree with the others as no car's do.
+
+    ``rolling_radius`` (m) and ``wheelbase`` (m) are the vehicle file's.
+    """
+    notes: list[str] = []
+    t = frame["t"].to_numpy(dtype=float)
+    speed = frame["speed"].to_numpy(dtype=float)
+    yaw = frame["yaw_rate"].to_numpy(dtype=float)
+    ay = frame["ay"].to_numpy(dtype=float)
+    ax = frame["ax"].to_numpy(dtype=float)
+    steer = frame["steer"].to_numpy(dtype=float)
+    if len(t) < MIN_SAMPLES:
+        return notes
+    moving = speed > 3.0
+    # where the wheels roll free (no hard braking, driving or cornering: no locked or
+    # spinning wheel), and where the car turns steadily (a sliding or spinning car's ay is
+    # not r V: its vy changes)
+    window = max(int(round(0.2 / max(float(np.median(np.diff(t))), 1e-3))), 1)
+    yaw_accel = np.gradient(_smooth(yaw, window), t)
+    free_rolling = moving & (np.abs(ax) < 1.0) & (np.abs(ay) < 2.0)
+    steady_turn = moving & (np.abs(ay) > 1.0) & (np.abs(yaw_accel) < 0.1)
+
+    wheel_ratios = {}
+    for w in WHEEL_NAMES:
+        col = f"omega_{w}"
+        if col in frame:
+            ratios = _ratios(frame[col].to_numpy(dtype=float) * rolling_radius, speed,
+                             free_rolling)
+            if ratios is not None:
+                wheel_ratios[col] = float(np.median(ratios))
+    bad = {c: r for c, r in wheel_ratios.items() if not 0.8 < r < 1.25}
+    speed_in_kmh = (bool(bad) and len(bad) == len(wheel_ratios)
+                    and all(0.2 < r < 0.35 for r in bad.values()))
+    if speed_in_kmh:
+        notes.append(f"column 'speed': the wheels' rim speed omega R is {min(bad.values()):.2f}"
+                     f"-{max(bad.values()):.2f} of it, as if it were in km/h (0.28); speed"
+                     " must be in m/s")
+    else:
+        for col, ratio in bad.items():
+            unit = " (as in rpm: 9.55)" if 8.0 < ratio < 11.0 else ""
+            notes.append(f"column {col!r}: its rim speed omega R is {ratio:.3g} times the"
+                         f" speed, where a rolling wheel's is about 1{unit}; wheel speeds must"
+                         " be in rad/s (R the vehicle file's rolling radius,"
+                         f" {rolling_radius:.3f} m)")
+
+    # A car that does not slide turns no faster than its lateral acceleration allows: r V at
+    # most a little over the largest ay. Far above it, throughout the turns, r is not in
+    # rad/s; within it, the upper quintile of ay / (r V) is near 1 (a sliding car turns
+    # more than it accelerates sideways, for much of a sine with dwell on ice).
+    centripetal = np.abs(yaw * speed)
+    ay_max = float(np.nanpercentile(np.abs(ay), 99))
+    turning = steady_turn & (centripetal > 0.5)
+    lateral = None
+    if speed_in_kmh:  # the turns' relations take the speed too: one cause, one message
+        return notes
+    if np.count_nonzero(turning) >= MIN_SAMPLES and (
+            np.median(centripetal[turning]) > 3.0 * max(ay_max, 1.0)):
+        notes.append(f"column 'yaw_rate': in turns yaw_rate * speed is"
+                     f" {np.median(centripetal[turning]) / max(ay_max, 1.0):.3g} times the"
+                     " largest ay, where a car's is at most about 1: as if the yaw rate were"
+                     " in deg/s; it must be in rad/s")
+    else:
+        ratios = _ratios(ay, yaw * speed, turning & (centripetal < 1.5 * ay_max))
+        lateral = None if ratios is None else float(np.percentile(ratios, 80))
+    if lateral is not None and not 0.5 < lateral < 2.0:
+        if lateral < 0.0:
+            cause = ("opposite signs: is one of them in a y-right (SAE) convention? ISO 8855"
+                     " has y and positive yaw to the left")
+        else:
+            cause = "ay must be in m/s^2 and the yaw rate in rad/s"
+        notes.append(f"columns 'ay' and 'yaw_rate': in steady turns ay is {lateral:.3g} times"
+                     f" yaw_rate * speed, where a car's is about 1: {cause}")
+    elif lateral is not None:
+        # the linear range, the lower tail: a saturated front axle (plowing) takes any
+        # steering angle, and a slow ramp steer spends most of its time there
+        gains = _ratios(steer * speed, wheelbase * yaw, steady_turn & (np.abs(ay) < 4.0))
+        gain = None if gains is None else float(np.percentile(gains, 5))
+        if gain is not None and np.median(gains) < 0.0:
+            notes.append("column 'steer': in steady turns it has the opposite sign of the yaw"
+                         " rate: ISO 8855 steers positive to the left, as the yaw rate")
+        elif gain is not None and gain > 6.0:
+            notes.append(f"column 'steer': in steady turns it is {gain:.3g} times the kinematic"
+                         f" angle L r / V (L = {wheelbase:.3f} m), where a car's is about 1-3:"
+                         " as a steering-wheel angle would be (steering ratios are 12-20); the"
+                         " log format wants the road-wheel angle")
+    return notes
