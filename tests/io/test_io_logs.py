@@ -514,3 +514,13 @@ def test_epoch_times_in_messages_keep_their_digits(frame):
     frame.loc[5, "t"] = frame.loc[4, "t"]
     with pytest.raises(LogFormatError, match=r"t=1700000000\.\d{3} s\): previous row 5 has"):
         validate_frame(frame)
+
+
+def test_a_truncated_row_is_told_and_its_cells_are_dropouts(tmp_path, frame):
+    path = write_table(frame, tmp_path / "ragged.csv")
+    lines = path.read_text().splitlines()
+    lines[8] = ",".join(lines[8].split(",")[:5])  # an interrupted write
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.warns(UserWarning, match=r"a row has 5 of the header's \d+ fields"):
+        log = read_log(path)
+    assert len(log.frame) == len(frame) and np.isnan(log.frame.loc[7, "omega_fl"])

@@ -1171,6 +1171,10 @@ def _unobservable(sensors: str, est: Estimator) -> list[str]:
         notes.append("roll (model only, no roll rate)")
     if not est.z_valid[pm.Z.PITCH_RATE]:
         notes.append("pitch (model only, no pitch rate)")
+    if (sensors == "standard"
+            and not est.u_mask[pm.U.DRIVE_TORQUE_FL:pm.U.DRIVE_TORQUE_RR + 1].all()):
+        notes.append("each wheel's longitudinal force, loosely (no drive torques in the log:"
+                     " an unknown torque at each wheel)")
     if not est.u_mask[pm.U.BRAKE_TORQUE_FL:pm.U.BRAKE_TORQUE_RR + 1].any():
         notes.append("brake torques (none in the log: taken as 0, the spec's default)")
     return notes

@@ -479,6 +479,7 @@ def _read_csv(path: Path, source: str, rename: Mapping[str, str],
     # (a word, a cell of blanks), pyarrow names it; read that one as text and let validation
     # find the row, so that one bad cell costs one more fast read, not a slow one.
     as_text: list[str] = []
+    ragged = None
     for _ in range(_CSV_TEXT_RETRIES + 1):
         types = {h: (pa.string() if h in as_text else pa.float64()) for h in numeric}
         try:
@@ -490,6 +491,12 @@ def _read_csv(path: Path, source: str, rename: Mapping[str, str],
             )
             return table.to_pandas(split_blocks=True, self_destruct=True)
         except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError) as exc:
+            short = re.search(r"Expected (\d+) columns, got (\d+): (.{0,40})", str(exc))
+            if short:
+                ragged = (f"a row has {short.group(2)} of the header's {short.group(1)}"
+                          f" fields ({short.group(3)!r}...): an interrupted write? Its missing"
+                          " cells are taken as dropouts")
+                break
             found = re.match(r"In CSV column #(\d+)", str(exc))
             bad = header[int(found.group(1))] if found else None
             if bad is None or bad not in numeric or bad in as_text:
@@ -497,10 +504,13 @@ def _read_csv(path: Path, source: str, rename: Mapping[str, str],
             as_text.append(bad)
     # Slow path: pandas, with the spec's columns as text so that validation finds the row.
     try:
-        return pd.read_csv(
+        frame = pd.read_csv(
             path, header=0, names=header, encoding="utf-8-sig",
             dtype={h: str for h in numeric}, low_memory=False,
         )
+        if ragged is not None:
+            warnings.warn(f"{source}: {ragged}", stacklevel=4)
+        return frame
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
         hint = ""
         if "Expected" in str(exc) and "fields" in str(exc):
