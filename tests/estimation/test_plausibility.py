@@ -59,3 +59,22 @@ def test_the_estimator_warns_with_the_file_and_the_column(turn):
         result = estimate(frame, NOMINAL)
     assert result.info["implausible"]
     assert np.isfinite(result.frame["vx"]).all()  # a warning, not a refusal
+
+
+def test_a_stuck_sensor_is_named_with_its_span():
+    from gripwatch.estimation.plausibility import stuck_sensors
+
+    log = _log("lane-change", 0.8)
+    assert stuck_sensors(log) == []
+    stuck = log.copy()
+    k = int(np.searchsorted(stuck["t"], 2.0))
+    stuck.loc[k:, "yaw_rate"] = stuck.loc[k, "yaw_rate"]  # frozen from 2 s on
+    notes = stuck_sensors(stuck)
+    assert len(notes) == 1 and "'yaw_rate': holds" in notes[0] and "from t = 2" in notes[0]
+
+
+@pytest.mark.parametrize("maneuver", ["ramp-steer", "lane-change", "brake", "benign"])
+def test_no_sensor_of_a_moving_car_reads_as_stuck(maneuver):
+    from gripwatch.estimation.plausibility import stuck_sensors
+
+    assert stuck_sensors(_log(maneuver, 0.8)) == []

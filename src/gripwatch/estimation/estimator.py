@@ -1109,7 +1109,7 @@ def estimate(log, vehicle=None, sensors: str = "standard",
     tire = est.vehicle.tire
     implausible = plausibility.implausible_sensors(
         frame, tire.effective_rolling_radius or tire.unloaded_radius,
-        est.vehicle.geometry.wheelbase)
+        est.vehicle.geometry.wheelbase) + plausibility.stuck_sensors(frame)
     for note in implausible:
         warnings.warn(f"{slog.source}: {note}", stacklevel=2)
     if n and t[-1] - t[0] < 1.0:

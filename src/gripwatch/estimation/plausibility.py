@@ -15,6 +15,9 @@ not trip them):
   share (Gillespie 1992, eq. 6-15): delta V / (L r) between about 0.5 and 4, not the
   steering ratio of 12-20 of a steering-wheel angle.
 
+A fourth finds a stuck sensor: a value held exactly while what it measures visibly changes
+(the yaw rate while ay swings, ax while the speed falls).
+
 Each gives a message naming the column and the likely cause; the estimator warns with it.
 Quantiles, not means, judge the turns: a sliding car and a saturated front axle break the
 relations for part of a log without anything being wrong with the sensors.
@@ -129,4 +132,51 @@ def implausible_sensors(frame: pd.DataFrame, rolling_radius: float,
                          f" angle L r / V (L = {wheelbase:.3f} m), where a car's is about 1-3:"
                          " as a steering-wheel angle would be (steering ratios are 12-20); the"
                          " log format wants the road-wheel angle")
+    return notes
+
+
+# sensor -> (what must change meanwhile, how much, its unit): a column held exactly while
+# that moves is stuck (a sensor that reads the same value in straight driving is not)
+_WITNESSES = {
+    "yaw_rate": ("ay", 1.0, "m/s^2"), "roll_rate": ("ay", 1.0, "m/s^2"),
+    "ay": ("yaw_rate_x_speed", 1.0, "m/s^2"), "ax": ("speed", 1.0, "m/s"),
+    "pitch_rate": ("ax", 1.0, "m/s^2"), "speed": ("ax", 1.0, "m/s^2"),
+    **{f"omega_{w}": ("speed", 1.0, "m/s") for w in WHEEL_NAMES},
+}
+STUCK_SECONDS = 2.0
+"""How long a sensor must hold one value while its witness moves to count as stuck."""
+
+
+def stuck_sensors(frame: pd.DataFrame) -> list[str]:
+    """Messages for the sensors that hold one exact value for ``STUCK_SECONDS`` or more
+    while the car moves and the quantity that drives them changes."""
+    notes: list[str] = []
+    t = frame["t"].to_numpy(dtype=float)
+    if len(t) < 3:
+        return notes
+    speed = frame["speed"].to_numpy(dtype=float)
+    witnesses = {"yaw_rate_x_speed": frame["yaw_rate"].to_numpy(dtype=float) * speed}
+    for column, (witness, change, unit) in _WITNESSES.items():
+        if column not in frame or (witness not in frame and witness not in witnesses):
+            continue
+        values = frame[column].to_numpy(dtype=float)
+        other = witnesses.get(witness)
+        if other is None:
+            other = frame[witness].to_numpy(dtype=float)
+        # runs of one exact value (NaN, a dropout, ends a run)
+        same = np.r_[False, values[1:] == values[:-1]]
+        start = 0
+        for k in range(1, len(values) + 1):
+            if k < len(values) and same[k]:
+                continue
+            stop = k - 1  # the run is start..stop
+            span = slice(start, stop + 1)
+            moved = float(np.nanmax(other[span]) - np.nanmin(other[span])) if stop > start else 0.0
+            if (t[stop] - t[start] >= STUCK_SECONDS and np.nanmin(speed[span]) > 3.0
+                    and moved > change):
+                notes.append(f"column {column!r}: holds {values[start]:.6g} from t ="
+                             f" {t[start]:.6g} to {t[stop]:.6g} s while {witness} changes by"
+                             f" {moved:.3g} {unit}: a stuck sensor?")
+                break
+            start = k
     return notes
