@@ -36,7 +36,7 @@ def test_cache_dropped_only_when_a_dependency_changes(tmp_path):
 
 def test_every_module_whose_compiled_code_calls_another_refreshes_its_cache():
     """A module with cached numba functions that imports another gripwatch module with
-    numba functions must call ``refresh_cache`` naming it (a review found the tire
+    numba functions must name it in its ``refresh_cache`` call (a review found the tire
     dispatcher running an edited Magic Formula's old machine code)."""
     import ast
     from pathlib import Path
@@ -53,12 +53,27 @@ def test_every_module_whose_compiled_code_calls_another_refreshes_its_cache():
         source = path.read_text()
         if "cache=True" not in source:
             continue
-        imported = set()
-        for node in ast.parse(source).body:  # module level only: a function's import is
-            if isinstance(node, ast.ImportFrom) and node.module:  # Python-side use
-                base = node.module
-                imported |= {base} | {f"{base}.{a.name}" for a in node.names}
-        called = {other for other in compiled_modules if other != name and other in imported}
-        if called and "refresh_cache(" not in source:
-            missing.append(f"{name} calls {sorted(called)}")
+        tree = ast.parse(source)
+        called, alias_of = set(), {}
+        assigned = {}  # module-level NAME = (...) whose source a refresh_cache call may use
+        for node in tree.body:  # module level only: a function's import is Python-side use
+            if isinstance(node, ast.ImportFrom) and node.module:
+                for a in node.names:
+                    full = f"{node.module}.{a.name}"
+                    target = full if full in compiled_modules else node.module
+                    if target in compiled_modules and target != name:
+                        called.add(target)
+                        if full in compiled_modules:
+                            alias_of[a.asname or a.name] = full
+            elif isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(
+                    node.targets[0], ast.Name):
+                assigned[node.targets[0].id] = ast.get_source_segment(source, node.value)
+        listed = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "refresh_cache":
+                text = " ".join(ast.get_source_segment(source, arg) for arg in node.args)
+                text += " " + " ".join(assigned.get(word, "") for word in text.split())
+                listed |= {full for alias, full in alias_of.items() if alias in text}
+        if called - listed:
+            missing.append(f"{name} calls {sorted(called - listed)} without refreshing")
     assert not missing, missing

@@ -48,7 +48,7 @@ def test_the_background_compile_covers_the_demos_kernels():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         log = simulate("step-steer", mu=0.8, vehicle=car, start=0.1, rise_time=0.1, hold=0.3)
-    detector.detect(estimate(log, car, sensors="standard").frame)
+        detector.detect(estimate(log, car, sensors="standard").frame)  # short: it says so
     assert {id(f): len(f.signatures) for f in kernels} == compiled
 
 

@@ -30,6 +30,7 @@ from gripwatch.wheels import WHEEL_NAMES
 GROUPS = (
     ("vx, vy, yaw rate, roll, pitch", [S.VX, S.VY, S.YAW_RATE, S.ROLL, S.PITCH],
      ["true_vx", "true_vy", "true_yaw_rate", "true_roll", "true_pitch"]),
+    ("roll alone", [S.ROLL], ["true_roll"]),
     ("wheel speeds", list(range(S.OMEGA_FL, S.OMEGA_RR + 1)),
      [f"true_omega_{w}" for w in WHEEL_NAMES]),
     ("Fx of each wheel", list(range(S.FX_FL, S.FX_RR + 1)),

@@ -10,7 +10,8 @@
    times; the benign ten-minute drive.
 4. Grades: braking, a lane change and a ramp steer on 4 % up and down against the flat road.
 5. Filter consistency on the simulator's logs: NEES and NIS over 50 Monte Carlo runs
-   (``validation/consistency.py``).
+   (``validation/consistency.py``); the coverage of every reported 2-sigma band
+   (``validation/coverage.py``); the input checks on logs whose sensors are right.
 6. An independent car on more maneuvers: logs of the CommonRoad multi-body model
    (``validation/independent_model.py``, needs ``pip install commonroad-vehicle-models``;
    its logs are cached in ``validation/.cache``), estimated with the reference logs' vehicle
@@ -273,6 +274,47 @@ def independent_model(runs=INDEPENDENT_RUNS, seed: int = 1) -> str:
     return "\n".join(lines)
 
 
+def plausibility(seeds=(1, 2, 3)) -> str:
+    """The input checks (``gripwatch.estimation.plausibility``) on logs whose sensors are
+    right: every warning here would be a false one."""
+    from gripwatch.estimation.plausibility import implausible_sensors, stuck_sensors
+
+    def notes(log, vehicle):
+        tire = vehicle.tire
+        return (implausible_sensors(log, tire.effective_rolling_radius or tire.unloaded_radius,
+                                    vehicle.geometry.wheelbase) + stuck_sensors(log))
+
+    nominal = load_vehicle()
+    truth = perturbed_vehicle(nominal)
+    checked, found = 0, []
+    for seed in seeds:
+        for maneuver in (*MANEUVERS, "split-brake", "j-turn", "benign"):
+            for mu in MUS:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    log = simulate(maneuver, mu=mu, vehicle=truth, seed=seed)
+                checked += 1
+                found += [f"{maneuver} mu {mu} seed {seed}: {n}" for n in notes(log, nominal)]
+    reference = load_vehicle(REFERENCE / "ramp-steer-mu0.3" / "vehicle.toml")
+    for path in sorted(CACHE.glob("*.parquet")):
+        import pandas as pd
+
+        checked += 1
+        found += [f"{path.stem}: {n}" for n in notes(pd.read_parquet(path), reference)]
+    for name in ("brake-mu0.8", "ramp-steer-mu0.3"):
+        folder = REFERENCE / name
+        if (folder / "log.csv").is_file():
+            import pandas as pd
+
+            checked += 1
+            found += [f"{name}: {n}" for n in notes(pd.read_csv(folder / "log.csv"),
+                                                    load_vehicle(folder / "vehicle.toml"))]
+    return "\n".join([f"{checked} logs checked (the project's maneuvers on mu"
+                      f" {', '.join(map(str, MUS))}, seeds {', '.join(map(str, seeds))}; the"
+                      " independent model's cached logs; the reference logs):"
+                      f" {len(found)} warnings", *found])
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="two maneuvers, two mu values")
@@ -291,9 +333,12 @@ def main(argv=None) -> int:
             print(f"Per run (standard sensors):\n\n{per_run_table(runs)}\n")
     if not args.quick:
         from consistency import consistency
+        from coverage import coverage
 
         print("\n### Filter consistency on the simulator\n")
         print(f"{consistency()}\n\n{consistency(sensors='paper')}\n")
+        print(f"\n### Coverage of the reported 2-sigma bands\n\n{coverage()}\n")
+        print(f"\n### Input checks on logs whose sensors are right\n\n{plausibility()}\n")
     print(f"\n### Reference logs (independent multibody model)\n\n{reference_logs()}\n")
     print(f"\n### Detection against the truth\n\n{detection()}\n")
     print(f"\n### Grades\n\n{grades()}\n")

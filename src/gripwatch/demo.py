@@ -90,7 +90,9 @@ def compile_estimation() -> None:
                      f"true_radius_{w}": radius, f"true_fx_{w}": 0.0, f"true_fy_{w}": 0.0,
                      f"true_fz_{w}": load, f"true_mu_{w}": 0.8})
     log = pd.DataFrame({k: np.broadcast_to(v, n).astype(float) for k, v in cols.items()})
-    est = estimate(log, car).frame
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a 0.6 s log of a constant state, for the compiler
+        est = estimate(log, car).frame
     detect(est)
     true_events(log)
     estimation_metrics(log, est, car)

@@ -42,6 +42,7 @@ from gripwatch.model.params import (
 from gripwatch.model.state import BRAKE, DRIVE, N_AUX, N_INPUTS, N_STATES, OMEGA, A, S, U
 from gripwatch.scenarios import driver as _driver
 from gripwatch.scenarios import maneuvers as _maneuvers
+from gripwatch.scenarios import road as _road
 from gripwatch.scenarios.driver import CP, CS, N_CP, N_CS, driver_inputs
 from gripwatch.scenarios.maneuvers import MANEUVERS, TABLE_DT, Scenario, ramp_steer
 from gripwatch.scenarios.road import Road
@@ -49,7 +50,8 @@ from gripwatch.sensors import NO_NOISE, SensorNoise, add_sensor_noise
 from gripwatch.tire import load_tire
 from gripwatch.wheels import WHEEL_NAMES
 
-compiled.refresh_cache(__file__, [_dynamics, _driver, _maneuvers, *_dynamics.DEPENDENCIES])
+compiled.refresh_cache(__file__, [_dynamics, _driver, _maneuvers, _road,
+                                  *_dynamics.DEPENDENCIES])
 
 
 @dataclasses.dataclass(frozen=True)

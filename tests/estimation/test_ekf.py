@@ -436,3 +436,65 @@ def test_a_priors_information_per_second_does_not_depend_on_the_log_rate(params,
     # without the scaling, the updates of 0.04 s at 200 Hz would count twice (at 50 Hz half)
     assert not np.allclose(np.diag(after(n, pm.PRIOR_REFERENCE_INTERVAL))[rows],
                            np.diag(reference)[rows], rtol=0.05)
+
+
+def _wheel_jump_run(params, tuning, x, u, jump_steps, jump, wheel=0, twin=False):
+    """Predict + update for 6 samples, wheel speeds as predicted but ``jump`` rad/s on
+    ``wheel`` at ``jump_steps``; with ``twin`` the numpy twin runs beside, compared."""
+    p = params.copy()
+    p[P.UPDATE_INTERVAL] = 0.01
+    q, vb, r, gate = (tuning.q_vector("standard"), tuning.var_bounds(), tuning.r_vector(),
+                      tuning.gate_vector())
+    z_valid = np.ones(N_MEAS, dtype=bool)
+    x1, p1 = x.copy(), tuning.p0_matrix()
+    x2, p2 = x.copy(), tuning.p0_matrix()
+    ws = ekf.make_workspace()
+    status = np.zeros(N_MEAS, dtype=np.int64)
+    rejects = np.zeros(N_MEAS, dtype=np.int64)
+    jacobian = ekf._pure_python(pm.jacobian)
+    seen = []
+    for step in range(6):
+        z = pm.measurement_function(x1, u, p)
+        if step in jump_steps:
+            z[Z.OMEGA_FL + wheel] += jump
+        if twin:
+            a_prev = jacobian(x2, u, p)
+            x2, p2 = ekf.predict_numpy(x2, p2, u, p, q, 0.01, vb)
+            x2, p2, nis2, _, st2 = ekf.update_numpy(x2, p2, z, z_valid, u, p, r, gate, vb,
+                                                    reject_counts=rejects, step=step,
+                                                    a_prev=a_prev)
+        ekf.predict(x1, p1, u, p, q, 0.01, vb, ws)
+        nis1, _ = ekf.update(x1, p1, z, z_valid, u, p, r, gate, vb, ws, status)
+        seen.append(int(status[Z.OMEGA_FL + wheel]))
+        if twin:
+            np.testing.assert_array_equal(status, st2)
+            np.testing.assert_allclose(x1, x2, rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(p1, p2, rtol=1e-9, atol=1e-12)
+            assert nis1 == pytest.approx(nis2, rel=1e-9)
+    return x1, p1, seen
+
+
+def test_a_wheel_speed_off_twice_is_a_bounded_force_jump_and_the_twins_agree(params, tuning):
+    x = driving_state(params)
+    x[S.CORNERING_STIFFNESS] = params[P.C_ALPHA]
+    u = np.zeros(N_INPUTS)
+    x_end, cov, seen = _wheel_jump_run(params, tuning, x, u, (2, 3, 4), 30.0, twin=True)
+    assert seen[2] == ekf.STATUS_REJECTED and seen[3] == ekf.STATUS_FORCE_RESET
+    # the jump is bounded by what a tire can give (it reached 17.6 kN, 4 loads, uncapped)
+    assert abs(x_end[S.FX_FL]) < 3.5 * params[P.FZ0_FL]
+    assert np.linalg.eigvalsh(cov).min() > 0.0
+
+
+def test_a_locked_wheel_that_spins_up_again_is_no_force_jump(params, tuning):
+    """Locked, a wheel's spin does not follow its force (the lock blend's slope is ~1e-7):
+    a bump sized by it put 1e9 N on the wheel and sent vx to 4e8 m/s."""
+    x = driving_state(params, speed=10.0)
+    x[S.CORNERING_STIFFNESS] = params[P.C_ALPHA]
+    x[S.OMEGA_FL] = 0.0
+    x[S.FX_FL] = -3000.0
+    u = np.zeros(N_INPUTS)
+    u[U.BRAKE_TORQUE_FL] = 3000.0
+    x_end, _, seen = _wheel_jump_run(params, tuning, x, u, (3, 4, 5), 20.0)
+    assert ekf.STATUS_FORCE_RESET not in seen
+    assert abs(x_end[S.FX_FL]) < 2.0 * params[P.FZ0_FL]
+    assert abs(x_end[S.VX] - 10.0) < 0.5

@@ -426,7 +426,8 @@ def test_the_attitude_bands_cover_an_independent_cars_roll_and_pitch(name):
     """The independent model's body sits at 0.069 deg of pitch at rest, which no sensor
     here sees: the filter's pitch band (0.02 deg at cruise) covered its truth 0.01 of the
     time on the ramp steer and 0.09 in the braking. The reported sigma now carries the
-    unobserved attitude at rest (``static_attitude_std``)."""
+    unobserved attitude at rest (``static_attitude_std``, 0.1 deg from what one occupant's
+    seat does to the Table 1 car, not from these logs)."""
     from gripwatch.estimation.estimator import EstimatorTuning
 
     folder = REFERENCE_LOGS / name

@@ -78,3 +78,13 @@ def test_no_sensor_of_a_moving_car_reads_as_stuck(maneuver):
     from gripwatch.estimation.plausibility import stuck_sensors
 
     assert stuck_sensors(_log(maneuver, 0.8)) == []
+
+
+def test_a_locked_wheel_reading_zero_is_not_a_stuck_sensor():
+    from gripwatch.estimation.plausibility import stuck_sensors
+
+    log = _log("brake", 0.3)
+    for w in ("fl", "fr", "rl", "rr"):  # an ABS sensor gives no pulse on a locked wheel
+        log.loc[log[f"true_omega_{w}"] < 0.5, f"omega_{w}"] = 0.0
+    assert (log["omega_fl"] == 0.0).sum() > 200
+    assert stuck_sensors(log) == []

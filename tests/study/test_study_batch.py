@@ -95,3 +95,15 @@ def test_a_batch_refuses_the_options_of_one_log(log_folder, tmp_path, capsys):
         err = capsys.readouterr().err
         assert "batch.parquet" in err and "--metrics name the files of one log" in err
         assert not (tmp_path / "o").exists()
+
+
+def test_a_logs_warnings_go_into_its_row_and_the_summary(tmp_path):
+    folder = tmp_path / "logs"
+    folder.mkdir()
+    log = simulate("step-steer", mu=0.9, seed=1, hold=1.5)
+    paused = log[(log["t"] < 1.0) | (log["t"] >= 1.5)].reset_index(drop=True)
+    write_table(paused, folder / "paused.parquet")
+    text = estimate_batch(expand_logs([folder]), tmp_path / "out", workers=1, progress=False)
+    row = read_table(tmp_path / "out" / "batch.parquet").iloc[0]
+    assert "no samples between t = 0.99-1.5 s" in row["warnings"] and row["error"] == ""
+    assert "warning: " in text and "no samples between" in text

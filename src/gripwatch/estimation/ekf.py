@@ -115,6 +115,9 @@ _GROUP = 4  # scalar updates applied to P together
 _ROLLING_SLIP_STD = int(pm.P.ROLLING_SLIP_STD)
 _CORNERING = int(S.CORNERING_STIFFNESS)
 _UPDATE_INTERVAL = int(pm.P.UPDATE_INTERVAL)
+_FZ0 = int(pm.P.FZ0_FL)
+_UNLOADED_RADIUS = int(pm.P.UNLOADED_RADIUS)
+_WHEEL_INERTIA = int(pm.P.WHEEL_INERTIA)
 _PRIOR_REFERENCE_INTERVAL = pm.PRIOR_REFERENCE_INTERVAL
 _V_K = 4  # workspace vector rows: gains, T = total K - b, and b of the pending rows
 _V_T = _V_K + _GROUP
@@ -167,6 +170,13 @@ def make_workspace() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             nnz += 1
     iwork[_I_PTR + N_STATES] = nnz
     return mats, vecs, iwork
+
+
+def forget_recent(ws) -> None:
+    """Clear what a workspace remembers of the last samples (the gate-rejection counters and
+    the last prediction's Jacobian), as at a filter's start: for a restart after a gap."""
+    ws[0][0][:] = 0.0
+    ws[2][_I_REJ:_I_REJ + N_MEAS] = 0
 
 
 def rejection_counts(ws) -> np.ndarray:
@@ -350,13 +360,28 @@ def _force_reset(i, nu, total, gate, a, p, rejected):
     where the force changed within the interval). Returns (bump, c); bump 0 where the spin
     does not depend on the force (a locked wheel) or before any prediction.
     """
-    c = a[S.OMEGA_FL + i, S.FX_FL + i] * p[_UPDATE_INTERVAL] * (1.0 + rejected)
-    if not abs(c) > 1e-9:
+    slope = a[S.OMEGA_FL + i, S.FX_FL + i]
+    # only a wheel that turns: locked (the lock blend's weight under one half) its spin does
+    # not follow its force, and a bump sized by that small slope would be unbounded
+    if not abs(slope) >= 0.5 * p[_UNLOADED_RADIUS] / p[_WHEEL_INERTIA]:  # R / I_w rolling
         return 0.0, 0.0
+    c = slope * p[_UPDATE_INTERVAL] * (1.0 + rejected)
     excess = nu * nu / gate - total
     if not excess > 0.0:
         return 0.0, 0.0
-    return excess / (c * c), c
+    bump = excess / (c * c)
+    # no jump beyond what a tire can give, 1.5 times its static load (two samples of a wheel
+    # speed 30 rad/s off gave 17.6 kN, four times the load): the force moves by
+    # bump c nu / (bump c^2 + total), at most ``most`` for
+    # bump <= most total / (|c| (|nu| - most |c|)), where |nu| > most |c|
+    most = 1.5 * p[_FZ0 + i]
+    room = abs(nu) - most * abs(c)
+    if room > 0.0:
+        cap = most * total / (abs(c) * room)
+        if bump > cap:
+            bump = cap
+    return bump, c
+
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
@@ -368,7 +393,7 @@ def _wheel_speed_holds_fx(i, x, status):
     with a reactive brake torque, where eq. (7) says nothing and the prior is the only
     information. Skipping the prior elsewhere saves two scalar updates per step.
     """
-    if status[Z.OMEGA_FL + i] != STATUS_USED:
+    if status[Z.OMEGA_FL + i] != STATUS_USED and status[Z.OMEGA_FL + i] != STATUS_FORCE_RESET:
         return False
     return x[S.RADIUS_FL + i] * x[S.OMEGA_FL + i] > 0.5 * x[S.VX]
 
@@ -536,7 +561,7 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
                 continue
         iwork[_I_REJ + k] = 0
         status[k] = st
-        if not pseudo:
+        if not pseudo and st != STATUS_FORCE_RESET:  # a reset's NIS sits on the gate by design
             nis += d2
             n_used += 1
         inv_total = 1.0 / total
@@ -707,7 +732,7 @@ def update_numpy(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, reject_counts
                 continue
         reject_counts[k] = 0
         status[k] = st
-        if not pseudo:
+        if not pseudo and st != STATUS_FORCE_RESET:  # a reset's NIS sits on the gate by design
             nis += d2
             n_used += 1
         kg = b / total

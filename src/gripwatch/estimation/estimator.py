@@ -148,9 +148,11 @@ class EstimatorTuning:
         static_rel_std: relative one-sigma of the static wheel loads (mass, CG position).
         static_attitude_std: rad, one-sigma of the body's roll and pitch at rest, which the
             filter takes as zero: no sensor here sees a static attitude (a load in the boot,
-            a passenger on one side, the tire pressures, the suspension's own trim). Added
-            to the reported roll and pitch sigmas only; the filter's covariance describes
-            the motion about that attitude.
+            a passenger on one side, the tire pressures, the suspension's own trim). One
+            occupant moves the Table 1 car's body by 0.07 deg of pitch (75 kg 0.6 m behind
+            the CG against its springs' 3.4e5 N m/rad) and 0.16 deg of roll (0.35 m to one
+            side against 9.2e4 N m/rad): 0.1 deg. Added to the reported roll and pitch
+            sigmas only; the filter's covariance describes the motion about that attitude.
         feedback_mu: the friction the filter's tire prior assumes: ``"off"`` (the filter's
             own ``mu_prior``), ``"own"`` (each wheel's peak-friction estimate) or
             ``"shared"`` (a wheel whose friction is not identified takes the best
@@ -870,7 +872,9 @@ class Estimator:
         self.columns_present = tuple(columns)
         self.z_valid = ekf.sensor_mask(sensors, self.columns_present)
         self.u_mask = ekf.input_mask(sensors, self.columns_present)
-        drive_known = bool(self.u_mask[pm.U.DRIVE_TORQUE_FL:pm.U.DRIVE_TORQUE_RR + 1].all())
+        # a log with some wheels' drive torques has the others' as 0 (the spec's default:
+        # a front-driven car logs the front ones); none at all leaves them unknown
+        drive_known = bool(self.u_mask[pm.U.DRIVE_TORQUE_FL:pm.U.DRIVE_TORQUE_RR + 1].any())
         self.p = pm.pack_params(self.vehicle, ft)
         self.q = ft.q_vector(sensors, drive_torque_known=drive_known,
                              roll_rate_measured=bool(self.z_valid[pm.Z.ROLL_RATE]))
@@ -947,6 +951,7 @@ class Estimator:
         kept = _KEPT_OVER_A_GAP
         x_old, cov_old = self.x.copy(), self.cov.copy()
         self._start(sample)
+        ekf.forget_recent(self.ws)  # no rejection streak, nor a Jacobian, from before the gap
         self.x[kept] = x_old[kept]
         block = cov_old[np.ix_(kept, kept)]
         self.cov[kept, :] = 0.0
@@ -1172,7 +1177,7 @@ def _unobservable(sensors: str, est: Estimator) -> list[str]:
     if not est.z_valid[pm.Z.PITCH_RATE]:
         notes.append("pitch (model only, no pitch rate)")
     if (sensors == "standard"
-            and not est.u_mask[pm.U.DRIVE_TORQUE_FL:pm.U.DRIVE_TORQUE_RR + 1].all()):
+            and not est.u_mask[pm.U.DRIVE_TORQUE_FL:pm.U.DRIVE_TORQUE_RR + 1].any()):
         notes.append("each wheel's longitudinal force, loosely (no drive torques in the log:"
                      " an unknown torque at each wheel)")
     if not est.u_mask[pm.U.BRAKE_TORQUE_FL:pm.U.BRAKE_TORQUE_RR + 1].any():

@@ -7,8 +7,9 @@ confident nonsense from it. Three kinematic relations a moving car obeys whateve
 tires do show these, each over the whole log (medians, so a slide or a few bad samples do
 not trip them):
 
-- a rolling wheel's rim speed is the car's: omega R / V near 1 (0.10 off for a spinning or
-  locked wheel, not 9.55 as in rpm or 0.28 as with V in km/h);
+- a rolling wheel's rim speed is the car's: omega R / V near 1 where the wheels roll free
+  (not 9.55 as in rpm, 3.6 R as a rim speed in km/h, R as one in m/s, or 0.28 with V in
+  km/h);
 - in a steady turn ay = dvy/dt + r V with dvy/dt near 0: ay / (r V) near 1 where the car
   does not slide, not -1 (a y-right sign) nor 1/57 (r in deg/s);
 - the steering angle needed for a turn is the kinematic L r / V plus the understeer's
@@ -77,16 +78,42 @@ def implausible_sensors(frame: pd.DataFrame, rolling_radius: float,
                              free_rolling)
             if ratios is not None:
                 wheel_ratios[col] = float(np.median(ratios))
-    bad = {c: r for c, r in wheel_ratios.items() if not 0.8 < r < 1.25}
+    # the speed's own evidence of km/h: its rate against ax (3.6), ay against r V (0.28)
+    rate = np.gradient(_smooth(speed, window), t)
+    longitudinal = _ratios(rate, ax, moving & (np.abs(ax) > 1.0))
+    lateral_kmh = _ratios(ay, yaw * speed, steady_turn & (np.abs(yaw * speed) > 0.5))
+    speed_kmh_evidence = (
+        (longitudinal is not None and 3.0 < np.median(longitudinal) < 4.3)
+        or (lateral_kmh is not None and 0.2 < np.percentile(lateral_kmh, 80) < 0.35))
+
+    def near(value, target):
+        return abs(value / target - 1.0) < 0.06
+
+    # a rolling wheel's omega R_unloaded / V is 1.00-1.05 (the effective radius is a little
+    # under the unloaded one), a driven wheel's on ice up to 1.12 at steady speed; wheel
+    # speeds in km/h of rim speed give 3.6 R on every wheel, 1.1-1.37 for the usual radii
+    # (0.3-0.38 m), undetectable below R = 0.31 m
+    all_kmh = (len(wheel_ratios) > 0 and 3.6 * rolling_radius > 1.1
+               and all(near(r, 3.6 * rolling_radius) for r in wheel_ratios.values()))
+    bad = {c: r for c, r in wheel_ratios.items() if not 0.8 < r < 1.25 or all_kmh}
     speed_in_kmh = (bool(bad) and len(bad) == len(wheel_ratios)
-                    and all(0.2 < r < 0.35 for r in bad.values()))
+                    and all(near(r, 1.0 / 3.6) for r in bad.values())
+                    and (speed_kmh_evidence or not any(near(r, rolling_radius)
+                                                       for r in bad.values())))
     if speed_in_kmh:
         notes.append(f"column 'speed': the wheels' rim speed omega R is {min(bad.values()):.2f}"
                      f"-{max(bad.values()):.2f} of it, as if it were in km/h (0.28); speed"
                      " must be in m/s")
     else:
         for col, ratio in bad.items():
-            unit = " (as in rpm: 9.55)" if 8.0 < ratio < 11.0 else ""
+            if 8.0 < ratio < 11.0:
+                unit = " (as in rpm: 9.55)"
+            elif near(ratio, 3.6 * rolling_radius):
+                unit = f" (as a rim speed in km/h: 3.6 R = {3.6 * rolling_radius:.3g})"
+            elif near(ratio, rolling_radius):
+                unit = f" (as a rim speed in m/s: R = {rolling_radius:.3g})"
+            else:
+                unit = ""
             notes.append(f"column {col!r}: its rim speed omega R is {ratio:.3g} times the"
                          f" speed, where a rolling wheel's is about 1{unit}; wheel speeds must"
                          " be in rad/s (R the vehicle file's rolling radius,"
@@ -149,7 +176,8 @@ STUCK_SECONDS = 2.0
 
 def stuck_sensors(frame: pd.DataFrame) -> list[str]:
     """Messages for the sensors that hold one exact value for ``STUCK_SECONDS`` or more
-    while the car moves and the quantity that drives them changes."""
+    while the car moves and the quantity that drives them changes (a wheel speed of exactly
+    0 is a locked wheel's, not a stuck sensor's)."""
     notes: list[str] = []
     t = frame["t"].to_numpy(dtype=float)
     if len(t) < 3:
@@ -163,20 +191,21 @@ def stuck_sensors(frame: pd.DataFrame) -> list[str]:
         other = witnesses.get(witness)
         if other is None:
             other = frame[witness].to_numpy(dtype=float)
-        # runs of one exact value (NaN, a dropout, ends a run)
-        same = np.r_[False, values[1:] == values[:-1]]
-        start = 0
-        for k in range(1, len(values) + 1):
-            if k < len(values) and same[k]:
+        # runs of one exact value (a NaN, a dropout, is never equal: it ends a run)
+        starts = np.flatnonzero(np.r_[True, values[1:] != values[:-1]])
+        stops = np.r_[starts[1:], len(values)] - 1
+        long = np.flatnonzero(t[stops] - t[starts] >= STUCK_SECONDS)
+        for j in long:
+            a, b = starts[j], stops[j] + 1
+            if column.startswith("omega_") and values[a] == 0.0:
                 continue
-            stop = k - 1  # the run is start..stop
-            span = slice(start, stop + 1)
-            moved = float(np.nanmax(other[span]) - np.nanmin(other[span])) if stop > start else 0.0
-            if (t[stop] - t[start] >= STUCK_SECONDS and np.nanmin(speed[span]) > 3.0
-                    and moved > change):
-                notes.append(f"column {column!r}: holds {values[start]:.6g} from t ="
-                             f" {t[start]:.6g} to {t[stop]:.6g} s while {witness} changes by"
-                             f" {moved:.3g} {unit}: a stuck sensor?")
+            seen_speed, seen_other = speed[a:b], other[a:b]
+            if not (np.isfinite(seen_speed).any() and np.isfinite(seen_other).any()):
+                continue
+            moved = float(np.nanmax(seen_other) - np.nanmin(seen_other))
+            if np.nanmin(seen_speed) > 3.0 and moved > change:
+                notes.append(f"column {column!r}: holds {values[a]:.6g} from t = {t[a]:.6g}"
+                             f" to {t[b - 1]:.6g} s while {witness} changes by {moved:.3g}"
+                             f" {unit}: a stuck sensor?")
                 break
-            start = k
     return notes

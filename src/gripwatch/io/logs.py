@@ -339,9 +339,24 @@ def _check_time(t: np.ndarray, source: str) -> None:
         bad = ~(np.diff(t) > 0.0)
         if bad.any():
             i = int(np.flatnonzero(bad)[0]) + 1
+            hint = (" (times this large lose their fraction of a second in float32: was t"
+                    " written from float32?)" if abs(t[i]) > 1e6 and t[i] == t[i - 1] else "")
             raise LogFormatError(
                 f"column {name!r}: not strictly increasing at {_at(i, t)}: previous row "
-                f"{i} has t={_time_text(t[i - 1])} s", source=source, column=name, row=i + 1)
+                f"{i} has t={_time_text(t[i - 1])} s{hint}", source=source, column=name,
+                row=i + 1)
+
+
+# what an out-of-bounds value of these columns usually is
+_UNIT_HINTS = {
+    "steer": " (in degrees, or the steering-wheel angle? the log format wants the road-wheel"
+             " angle in rad)",
+    "yaw_rate": " (in deg/s? the log format wants rad/s)",
+    "roll_rate": " (in deg/s? the log format wants rad/s)",
+    "pitch_rate": " (in deg/s? the log format wants rad/s)",
+    "speed": " (in km/h? the log format wants m/s)",
+    **{f"omega_{w}": " (in rpm? the log format wants rad/s)" for w in WHEEL_NAMES},
+}
 
 
 def _check_bounds(arr: np.ndarray, name: str, source: str, t: np.ndarray) -> None:
@@ -358,7 +373,8 @@ def _check_bounds(arr: np.ndarray, name: str, source: str, t: np.ndarray) -> Non
         i = int(np.flatnonzero(bad)[0])
         raise LogFormatError(
             f"column {name!r}: value {arr[i]:.6g} {col.unit} at {_at(i, t)} is outside the "
-            f"physical bounds {col.bounds_text()}", source=source, column=name, row=i + 1)
+            f"physical bounds {col.bounds_text()}{_UNIT_HINTS.get(name, '')}", source=source,
+            column=name, row=i + 1)
 
 
 def _validate(df: pd.DataFrame, source: str, scale: Mapping[str, float] | None) -> SensorLog:
@@ -383,12 +399,19 @@ def _validate(df: pd.DataFrame, source: str, scale: Mapping[str, float] | None) 
         raise LogFormatError("no data rows", source=source)
     scale = scale or {}
 
-    if df[TIME.name].dtype == np.float32 and np.nanmax(np.abs(df[TIME.name])) > 1e5:
-        raise LogFormatError(
-            f"column 't' is float32: at t = {float(np.nanmax(np.abs(df[TIME.name]))):.4g} s it"
-            " tells times apart only to about"
-            f" {float(np.spacing(np.nanmax(np.abs(df[TIME.name])))):.3g} s; store t as float64"
-            " (or as seconds since the log's start)", source=source, column=TIME.name)
+    if df[TIME.name].dtype == np.float32 and len(df) > 1:
+        # float32 holds 24 bits: at 50000 s (a time of day) it resolves 4 ms, at 1.7e9 s
+        # (Unix time) 128 s; refused where that is 5 % of the sample interval
+        raw = df[TIME.name].to_numpy()
+        largest = np.float32(np.nanmax(np.abs(raw)))
+        resolution = float(np.spacing(largest))
+        interval = float(np.nanmedian(np.diff(raw.astype(np.float64))))
+        if resolution > 0.05 * max(interval, 0.0) or not interval > 0.0:
+            raise LogFormatError(
+                f"column 't' is float32: at t = {float(largest):.6g} s it tells times apart"
+                f" only to {resolution:.3g} s, against samples {interval:.3g} s apart; store t"
+                " as float64 (or as seconds since the log's start)", source=source,
+                column=TIME.name)
     t = _as_float(df[TIME.name], TIME.name, source, None)
     if TIME.name in scale:
         t = t * scale[TIME.name]
@@ -707,12 +730,19 @@ def read_estimate(path: str | os.PathLike) -> pd.DataFrame:
                              source=source, column=missing[0])
     if len(df) == 0:
         raise LogFormatError("no data rows", source=source)
-    if df[TIME.name].dtype == np.float32 and np.nanmax(np.abs(df[TIME.name])) > 1e5:
-        raise LogFormatError(
-            f"column 't' is float32: at t = {float(np.nanmax(np.abs(df[TIME.name]))):.4g} s it"
-            " tells times apart only to about"
-            f" {float(np.spacing(np.nanmax(np.abs(df[TIME.name])))):.3g} s; store t as float64"
-            " (or as seconds since the log's start)", source=source, column=TIME.name)
+    if df[TIME.name].dtype == np.float32 and len(df) > 1:
+        # float32 holds 24 bits: at 50000 s (a time of day) it resolves 4 ms, at 1.7e9 s
+        # (Unix time) 128 s; refused where that is 5 % of the sample interval
+        raw = df[TIME.name].to_numpy()
+        largest = np.float32(np.nanmax(np.abs(raw)))
+        resolution = float(np.spacing(largest))
+        interval = float(np.nanmedian(np.diff(raw.astype(np.float64))))
+        if resolution > 0.05 * max(interval, 0.0) or not interval > 0.0:
+            raise LogFormatError(
+                f"column 't' is float32: at t = {float(largest):.6g} s it tells times apart"
+                f" only to {resolution:.3g} s, against samples {interval:.3g} s apart; store t"
+                " as float64 (or as seconds since the log's start)", source=source,
+                column=TIME.name)
     t = _as_float(df[TIME.name], TIME.name, source, None)
     _check_time(t, source)
     df = df.copy(deep=False)

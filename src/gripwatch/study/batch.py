@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+import warnings
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +34,7 @@ BATCH_FILE = "batch.parquet"
 CHUNK_DIR = ".batch-chunks"
 LOGS_PER_CHUNK = 4
 LEADING = ("index", "log", "estimate", "events_file", "samples", "dropouts", "events")
-TRAILING = ("error", "seconds")
+TRAILING = ("warnings", "error", "seconds")
 
 
 @dataclass(frozen=True)
@@ -72,12 +73,17 @@ def estimate_log(ctx: BatchContext, item: LogItem) -> dict[str, Any]:
 
     row: dict[str, Any] = {"index": item.index, "log": item.log, "estimate": item.estimate,
                            "events_file": item.events, "samples": 0, "dropouts": 0,
-                           "events": 0, "error": ""}
+                           "events": 0, "warnings": "", "error": ""}
     t0 = time.perf_counter()
     try:
-        summary = estimate_one(item.log, item.estimate, vehicle_of(ctx.vehicle_data),
-                               ctx.sensors, None,
-                               item.events, ctx.thresholds, ctx.mapping)
+        # a log's warnings (a pause, a sensor in the wrong unit) belong to its row, not to
+        # a worker's stderr in Python's format
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            summary = estimate_one(item.log, item.estimate, vehicle_of(ctx.vehicle_data),
+                                   ctx.sensors, None,
+                                   item.events, ctx.thresholds, ctx.mapping)
+        row["warnings"] = " | ".join(dict.fromkeys(str(w.message) for w in caught))
         row["samples"] = int(summary["samples"])
         row["dropouts"] = int(summary.get("dropouts", 0))
         row["events"] = int(summary.get("events", 0))
@@ -189,6 +195,10 @@ def format_batch(frame: pd.DataFrame, where: str, computed: int, resumed: int, w
                         for j, c in enumerate(r)) for r in rows]
     if len(frame) > max_rows:
         lines.append(f"... and {len(frame) - max_rows} more")
+    warned = frame[frame["warnings"] != ""] if "warnings" in frame else frame.iloc[:0]
+    for _, r in warned.head(max_rows).iterrows():
+        for message in r["warnings"].split(" | "):
+            lines.append(f"warning: {message}")
     # each failure in full: the message names the file, the column and the row
     for _, r in failed.head(max_rows).iterrows():
         lines.append(f"failed: {r['log']}: {r['error']}")
