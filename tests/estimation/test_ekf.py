@@ -498,3 +498,11 @@ def test_a_locked_wheel_that_spins_up_again_is_no_force_jump(params, tuning):
     assert ekf.STATUS_FORCE_RESET not in seen
     assert abs(x_end[S.FX_FL]) < 2.0 * params[P.FZ0_FL]
     assert abs(x_end[S.VX] - 10.0) < 0.5
+
+
+def test_a_restart_forgets_the_rejection_streak_and_the_last_jacobian():
+    ws = ekf.make_workspace()
+    ws[0][0][S.OMEGA_FL, S.FX_FL] = -0.3
+    ws[2][ekf._I_REJ + Z.OMEGA_FL] = 2
+    ekf.forget_recent(ws)
+    assert ekf.rejection_counts(ws).sum() == 0 and not ws[0][0].any()

@@ -44,6 +44,7 @@ def test_a_cars_own_sensors_raise_nothing_even_at_the_limit(maneuver, mu):
     ("ay", -1.0, ["'ay'", "y-right"]),
     ("yaw_rate", math.degrees(1.0), ["'yaw_rate'", "deg/s"]),
     ("steer", 15.0, ["'steer'", "steering-wheel angle"]),
+    ("omega_fl", RADIUS, ["'omega_fl'", "rim speed in m/s"]),
 ])
 def test_a_wrong_unit_or_sign_is_named(turn, column, factor, words):
     frame = turn.copy()
@@ -88,3 +89,12 @@ def test_a_locked_wheel_reading_zero_is_not_a_stuck_sensor():
         log.loc[log[f"true_omega_{w}"] < 0.5, f"omega_{w}"] = 0.0
     assert (log["omega_fl"] == 0.0).sum() > 200
     assert stuck_sensors(log) == []
+
+
+def test_wheel_speeds_as_a_rim_speed_in_kmh_are_named(turn):
+    """3.6 R on every wheel: 1.31 on this car, inside what a slipping wheel may show alone."""
+    frame = turn.copy()
+    for w in ("fl", "fr", "rl", "rr"):
+        frame[f"omega_{w}"] = frame[f"omega_{w}"] * 3.6 * RADIUS
+    notes = implausible_sensors(frame, RADIUS, WHEELBASE)
+    assert len(notes) == 4 and all("rim speed in km/h" in n for n in notes), notes

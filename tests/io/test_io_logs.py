@@ -524,3 +524,24 @@ def test_a_truncated_row_is_told_and_its_cells_are_dropouts(tmp_path, frame):
     with pytest.warns(UserWarning, match=r"a row has 5 of the header's \d+ fields"):
         log = read_log(path)
     assert len(log.frame) == len(frame) and np.isnan(log.frame.loc[7, "omega_fl"])
+
+
+def test_float32_times_of_day_are_refused_and_a_short_log_from_zero_is_not(tmp_path, frame):
+    day = frame.copy()
+    day["t"] = (day["t"] + 50000.0).astype(np.float32)  # resolves 4 ms at 50000 s
+    day.to_parquet(tmp_path / "day.parquet")
+    with pytest.raises(LogFormatError, match="float32"):
+        read_log(tmp_path / "day.parquet")
+    start = frame.copy()
+    start["t"] = start["t"].astype(np.float32)
+    start.to_parquet(tmp_path / "start.parquet")
+    assert len(read_log(tmp_path / "start.parquet").frame) == len(frame)
+
+
+@pytest.mark.parametrize("column, value, unit", [("yaw_rate", 20.0, "deg/s"),
+                                                 ("steer", 8.0, "steering-wheel angle"),
+                                                 ("omega_fl", 900.0, "rpm")])
+def test_an_out_of_bounds_value_names_the_likely_unit(frame, column, value, unit):
+    frame.loc[4, column] = value
+    with pytest.raises(LogFormatError, match=unit):
+        validate_frame(frame)
