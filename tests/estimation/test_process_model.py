@@ -89,12 +89,17 @@ def finite_difference(fun, x, rel=1e-6):
     return np.column_stack(cols)
 
 
+def _params(veh, effective_radius_given):
+    """The filter's parameters, the tire's effective rolling radius given or derived."""
+    if effective_radius_given:
+        veh = veh.replace(tire={"effective_rolling_radius": veh.tire.unloaded_radius - 0.01})
+    return pm.pack_params(veh)
+
+
 @pytest.mark.parametrize("effective_radius_given", [False, True])
 def test_process_jacobian_matches_finite_differences(veh, effective_radius_given):
     rng = np.random.default_rng(1)
-    if effective_radius_given:
-        veh = veh.replace(tire={"effective_rolling_radius": veh.tire.unloaded_radius - 0.01})
-    p = pm.pack_params(veh)
+    p = _params(veh, effective_radius_given)
     for _ in range(5):
         x = random_state(rng, p)
         u = random_input(rng)
@@ -110,9 +115,7 @@ def test_process_jacobian_matches_finite_differences(veh, effective_radius_given
 def test_jacobians_match_finite_differences_where_the_model_bends(veh, effective_radius_given):
     """Large slips, a lifted wheel (the priors' load floor), 1 and 0.3 m/s, the lock blend."""
     rng = np.random.default_rng(4)
-    if effective_radius_given:
-        veh = veh.replace(tire={"effective_rolling_radius": veh.tire.unloaded_radius - 0.01})
-    p = pm.pack_params(veh)
+    p = _params(veh, effective_radius_given)
     for name, x in corner_case_states(rng, p):
         u = random_input(rng)
         for analytic, fun in ((pm.jacobian, pm.f),

@@ -327,6 +327,23 @@ def _as_float(s: pd.Series, name: str, source: str, t: np.ndarray | None) -> np.
     return conv.to_numpy(dtype=np.float64, na_value=np.nan)
 
 
+def _check_float32_time(column: pd.Series, source: str) -> None:
+    """Refuse a float32 ``t`` too coarse for its samples: float32 holds 24 bits, so at 50000 s
+    (a time of day) it resolves 4 ms and at 1.7e9 s (Unix time) 128 s; refused where that
+    is 5 % of the sample interval."""
+    if column.dtype != np.float32 or len(column) < 2:
+        return
+    raw = column.to_numpy()
+    largest = np.float32(np.nanmax(np.abs(raw)))
+    resolution = float(np.spacing(largest))
+    interval = float(np.nanmedian(np.diff(raw.astype(np.float64))))
+    if resolution > 0.05 * max(interval, 0.0) or not interval > 0.0:
+        raise LogFormatError(
+            f"column 't' is float32: at t = {float(largest):.6g} s it tells times apart only"
+            f" to {resolution:.3g} s, against samples {interval:.3g} s apart; store t as"
+            " float64 (or as seconds since the log's start)", source=source, column=TIME.name)
+
+
 def _check_time(t: np.ndarray, source: str) -> None:
     name = TIME.name
     bad = ~np.isfinite(t)
@@ -399,19 +416,7 @@ def _validate(df: pd.DataFrame, source: str, scale: Mapping[str, float] | None) 
         raise LogFormatError("no data rows", source=source)
     scale = scale or {}
 
-    if df[TIME.name].dtype == np.float32 and len(df) > 1:
-        # float32 holds 24 bits: at 50000 s (a time of day) it resolves 4 ms, at 1.7e9 s
-        # (Unix time) 128 s; refused where that is 5 % of the sample interval
-        raw = df[TIME.name].to_numpy()
-        largest = np.float32(np.nanmax(np.abs(raw)))
-        resolution = float(np.spacing(largest))
-        interval = float(np.nanmedian(np.diff(raw.astype(np.float64))))
-        if resolution > 0.05 * max(interval, 0.0) or not interval > 0.0:
-            raise LogFormatError(
-                f"column 't' is float32: at t = {float(largest):.6g} s it tells times apart"
-                f" only to {resolution:.3g} s, against samples {interval:.3g} s apart; store t"
-                " as float64 (or as seconds since the log's start)", source=source,
-                column=TIME.name)
+    _check_float32_time(df[TIME.name], source)
     t = _as_float(df[TIME.name], TIME.name, source, None)
     if TIME.name in scale:
         t = t * scale[TIME.name]
@@ -730,19 +735,7 @@ def read_estimate(path: str | os.PathLike) -> pd.DataFrame:
                              source=source, column=missing[0])
     if len(df) == 0:
         raise LogFormatError("no data rows", source=source)
-    if df[TIME.name].dtype == np.float32 and len(df) > 1:
-        # float32 holds 24 bits: at 50000 s (a time of day) it resolves 4 ms, at 1.7e9 s
-        # (Unix time) 128 s; refused where that is 5 % of the sample interval
-        raw = df[TIME.name].to_numpy()
-        largest = np.float32(np.nanmax(np.abs(raw)))
-        resolution = float(np.spacing(largest))
-        interval = float(np.nanmedian(np.diff(raw.astype(np.float64))))
-        if resolution > 0.05 * max(interval, 0.0) or not interval > 0.0:
-            raise LogFormatError(
-                f"column 't' is float32: at t = {float(largest):.6g} s it tells times apart"
-                f" only to {resolution:.3g} s, against samples {interval:.3g} s apart; store t"
-                " as float64 (or as seconds since the log's start)", source=source,
-                column=TIME.name)
+    _check_float32_time(df[TIME.name], source)
     t = _as_float(df[TIME.name], TIME.name, source, None)
     _check_time(t, source)
     df = df.copy(deep=False)
