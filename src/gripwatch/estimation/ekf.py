@@ -327,7 +327,7 @@ def _interval_scale(p):
 
     The tire priors and the rolling pseudo-measurement stand for a model, whose error is slow:
     applied at every update with a fixed variance, their weight would grow with the log's
-    rate (measured: the roll RMSE of a ramp steer 0.22 deg at 100 Hz, 0.39 at 200). Their
+    rate (twice as much information per second at 200 Hz as at 100, half at 50). Their
     variance holds at ``PRIOR_REFERENCE_INTERVAL`` and scales as its ratio to the interval,
     within [0.1, 10] (a pause counts as at most ten reference intervals).
     """

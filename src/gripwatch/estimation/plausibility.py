@@ -13,8 +13,9 @@ not trip them):
 - in a steady turn ay = dvy/dt + r V with dvy/dt near 0: ay / (r V) near 1 where the car
   does not slide, not -1 (a y-right sign) nor 1/57 (r in deg/s);
 - the steering angle needed for a turn is the kinematic L r / V plus the understeer's
-  share (Gillespie 1992, eq. 6-15): delta V / (L r) between about 0.5 and 4, not the
-  steering ratio of 12-20 of a steering-wheel angle.
+  share (Gillespie 1992, eq. 6-15): delta V / (L r) about 1-3 in the linear range (its
+  lower tail is judged, above 6 flagged), not the steering ratio of 12-20 of a
+  steering-wheel angle, and of the yaw rate's sign.
 
 A fourth finds a stuck sensor: a value held exactly while what it measures visibly changes
 (the yaw rate while ay swings, ax while the speed falls).
