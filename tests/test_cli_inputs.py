@@ -142,6 +142,7 @@ def test_a_long_gap_restarts_the_filter_instead_of_integrating_across_it(files, 
     assert "restarted after 1 gap" in captured.out
     # the command line prints a warning as its own line, not Python's source location
     assert "gripwatch estimate: warning:" in captured.err and "the filter restarts" in captured.err
+    assert f"{gap}: a gap of more than 2 s" in captured.err  # names the file
     assert took < 5.0  # 1e6 sub-steps would take far longer on any machine
     est = pd.read_csv(out)
     after = est.iloc[150:]

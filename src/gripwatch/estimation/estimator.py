@@ -937,6 +937,7 @@ class Estimator:
         self._u = np.empty((1, N_INPUTS))
         self.samples = 0
         self.restarts: list[float] = []  # t of the last sample before each restarting gap
+        self.source = ""  # the log's name in messages (``estimate`` sets it)
 
     # -- both paths
     def _start(self, first_sample) -> None:
@@ -960,7 +961,8 @@ class Estimator:
         self.clock[K_STARTED] = -1.0  # no prediction across the gap (run_kernel)
         self.restarts.append(float(self.clock[K_T_PREV]))
         if len(self.restarts) == 1:
-            warnings.warn(f"a gap of more than {self.tuning.max_gap:g} s after t = "
+            where = f"{self.source}: " if self.source else ""
+            warnings.warn(f"{where}a gap of more than {self.tuning.max_gap:g} s after t = "
                           f"{self.restarts[0]:.6g} s: the filter restarts (is t in seconds?)",
                           stacklevel=3)
 
@@ -1089,6 +1091,7 @@ def estimate(log, vehicle=None, sensors: str = "standard",
     slog = _as_sensor_log(log)
     frame = slog.frame
     est = Estimator(vehicle, sensors=sensors, tuning=tuning, columns=list(frame.columns))
+    est.source = slog.source
     # a writable copy: pandas may hand out a read-only view, and numba would compile the
     # kernel a second time for it (20 s more compiling; and the streaming path's
     # machine code, compiled for writable arrays, could round a last digit differently)
