@@ -164,11 +164,12 @@ def test_the_learnt_drag_keeps_the_sideslip_on_a_car_without_drag(cars):
     bias = sideslip_bias(est)
     assert abs(bias) < 0.15, bias
     # with the generic drag kept (the balance's mass and road load feed only the normal
-    # forces), the same log's sideslip is off by several times more (0.54 deg measured)
+    # forces), the same log's sideslip is off by several times more (0.37 deg measured
+    # against 0.13; 0.54 while straight driving still taught the cornering stiffness)
     from gripwatch.estimation.estimator import EstimatorTuning
 
     kept = estimate(log, nominal, tuning=EstimatorTuning(mass_estimation="loads")).frame
-    assert abs(sideslip_bias(kept)) > 3.0 * abs(bias), (sideslip_bias(kept), bias)
+    assert abs(sideslip_bias(kept)) > 2.5 * abs(bias), (sideslip_bias(kept), bias)
 
 
 @pytest.mark.parametrize("grade", [0.04, -0.04])
@@ -224,11 +225,11 @@ def test_without_wheel_speeds_no_wheel_locks_that_is_not_locked(cars):
     phantom, fx, fy = results["rolling"]
     assert phantom == 0.0 and fx < 6.0 and fy < 5.0, results
     phantom_off, fx_off, fy_off = results["off"]
-    # without it the wheels lock in 44 % of the samples and the forces run away: Fx 55 %
-    # against 4.3, Fy 10.4-10.8 % against 2.1 (a runaway, so its figures move with the
-    # compiled code's rounding and with the peak friction it feeds: 41 and 13.9 before the
-    # peak friction carried the slip's slow error)
-    assert phantom_off > 0.1 and fx_off > 5 * fx and fy_off > 3 * fy, results
+    # without it the wheels lock in 28-44 % of the samples and the forces run away: Fx 17-55 %
+    # against 4.3, Fy 5.7-10.8 % against 2.1 (a runaway, so its figures move with the
+    # compiled code's rounding and with what it feeds: 41 and 13.9 before the peak friction
+    # carried the slip's slow error, 17 and 5.7 since the stiffness learns only from slips)
+    assert phantom_off > 0.1 and fx_off > 3 * fx and fy_off > 2 * fy, results
 
 
 def test_a_log_without_one_wheel_speed_rolls_that_wheel(run, cars):
@@ -243,3 +244,30 @@ def test_a_log_without_one_wheel_speed_rolls_that_wheel(run, cars):
     assert q["fx_rr"]["rmse_pct"] < 3.0  # (11 rad/s and 1.5 % without the rolling one)
     for w in ("fl", "fr", "rl"):
         assert q[f"omega_{w}"]["rmse"] < 2.0 * q_full[f"omega_{w}"]["rmse"] + 0.05
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_straight_driving_does_not_teach_the_cornering_stiffness(cars, seed):
+    """Near zero slip a tire's lateral force is not C alpha (ply steer, conicity, a gyro's
+    bias drifting the sideslip): taken as evidence, 30 s straight at 108 km/h drove the
+    stiffness to its floor of 4 /rad (the truth's is about 17) and doubled the sideslip's
+    error in the next curves. Now the evidence counts by the slip (stiffness_slip)."""
+    from gripwatch.estimation.ekf import FilterTuning
+    from gripwatch.estimation.estimator import EstimatorTuning
+    from gripwatch.estimation.process_model import ModelTuning
+
+    nominal, truth = cars
+    log = simulation.simulate("benign", mu=0.9, vehicle=truth, seed=seed, duration=90.0)
+    true_beta = np.arctan2(log["true_vy"], log["true_vx"])
+
+    def run(slip):
+        tuning = EstimatorTuning(filter=FilterTuning(model=ModelTuning(stiffness_slip=slip)))
+        est = estimate(log, nominal, tuning=tuning).frame
+        return est["cornering_stiffness"].min(), np.sqrt(np.mean((est["sideslip"]
+                                                                   - true_beta) ** 2))
+
+    low, beta = run(ModelTuning().stiffness_slip)
+    assert low > 8.0  # 8.7-9.4 measured
+    assert np.degrees(beta) < 0.2  # 0.11-0.14
+    low_before, beta_before = run(0.0)
+    assert low_before < 5.0 and beta_before > 1.8 * beta  # 4.0, 0.28-0.31 deg

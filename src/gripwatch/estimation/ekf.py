@@ -385,6 +385,18 @@ def _force_reset(i, nu, total, gate, a, p, rejected):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def _weigh_stiffness_column(i, x, u, p, idx, val, nnz):
+    """Wheel i's lateral prior row: its cornering-stiffness entry times the evidence weight
+    of :func:`process_model.stiffness_evidence`. Near zero slip the row then neither moves
+    the stiffness nor correlates it with the states it updates (scaling only the gain still
+    built that correlation, through which the next rows moved the stiffness as before)."""
+    weight = pm.stiffness_evidence(i, x, u, p)
+    for jj in range(nnz):
+        if idx[jj] == _CORNERING:
+            val[jj] *= weight
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _wheel_speed_holds_fx(i, x, status):
     """Whether wheel i's longitudinal force needs no tire prior this update.
 
@@ -488,6 +500,8 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
             r += sig * sig
         else:
             h, nnz = measurement_row(k, x, u, p, idx, val)
+            if Z.FY_PRIOR_FL <= k <= Z.FY_PRIOR_RR:
+                _weigh_stiffness_column(k - Z.FY_PRIOR_FL, x, u, p, idx, val, nnz)
         if prior_row:
             i = (k - N_SENSOR_MEAS) % 4
             force = x[25 + i] if k < 14 else x[17 + i]
@@ -686,6 +700,9 @@ def update_numpy(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, reject_counts
             r += sig * sig
         else:
             h, nnz = row_py(k, x, u, p, idx, val)
+            if Z.FY_PRIOR_FL <= k <= Z.FY_PRIOR_RR:
+                _pure_python(_weigh_stiffness_column)(k - Z.FY_PRIOR_FL, x, u, p, idx, val,
+                                                      nnz)
         hrow = np.zeros(n)
         np.add.at(hrow, idx[:nnz], val[:nnz])
         if prior_row:
