@@ -545,3 +545,9 @@ def test_an_out_of_bounds_value_names_the_likely_unit(frame, column, value, unit
     frame.loc[4, column] = value
     with pytest.raises(LogFormatError, match=unit):
         validate_frame(frame)
+
+
+def test_a_required_column_in_another_case_is_pointed_at(frame):
+    frame = frame.rename(columns={"steer": "Steer"})
+    with pytest.raises(LogFormatError, match="case-sensitive: 'Steer' for 'steer'"):
+        validate_frame(frame)

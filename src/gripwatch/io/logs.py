@@ -338,10 +338,12 @@ def _check_float32_time(column: pd.Series, source: str) -> None:
     resolution = float(np.spacing(largest))
     interval = float(np.nanmedian(np.diff(raw.astype(np.float64))))
     if resolution > 0.05 * max(interval, 0.0) or not interval > 0.0:
+        spacing = (f"against samples {interval:.3g} s apart" if interval > 0.0
+                   else "so that most samples share one time")
         raise LogFormatError(
             f"column 't' is float32: at t = {float(largest):.6g} s it tells times apart only"
-            f" to {resolution:.3g} s, against samples {interval:.3g} s apart; store t as"
-            " float64 (or as seconds since the log's start)", source=source, column=TIME.name)
+            f" to {resolution:.3g} s, {spacing}; store t as float64 (or as seconds since the"
+            " log's start)", source=source, column=TIME.name)
 
 
 def _check_time(t: np.ndarray, source: str) -> None:
@@ -407,9 +409,12 @@ def _validate(df: pd.DataFrame, source: str, scale: Mapping[str, float] | None) 
         df = df.set_axis(names, axis=1)
     missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
     if missing:
+        by_case = {n.lower(): n for n in names}
+        cased = [f"{by_case[c]!r} for {c!r}" for c in missing if c in by_case]
         raise LogFormatError(
             f"required column {missing[0]!r} missing"
             + (f" (also missing: {missing[1:]})" if len(missing) > 1 else "")
+            + (f"; names are case-sensitive: {', '.join(cased)}?" if cased else "")
             + f"; columns present: {names[:12]}{' ...' if len(names) > 12 else ''}",
             source=source, column=missing[0])
     if len(df) == 0:
