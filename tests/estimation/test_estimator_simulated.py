@@ -271,3 +271,27 @@ def test_straight_driving_does_not_teach_the_cornering_stiffness(cars, seed):
     assert np.degrees(beta) < 0.2  # 0.11-0.14
     low_before, beta_before = run(0.0)
     assert low_before < 5.0 and beta_before > 1.8 * beta  # 4.0, 0.28-0.31 deg
+
+
+def test_a_learnt_gyro_offset_is_kept_not_decayed(cars):
+    """A sensor bias is nearly constant: with a 600 s Gauss-Markov decay (and the bias's
+    small process noise) the filter pulled a learnt yaw-gyro offset of 0.008 rad/s back to
+    0.0066 within 150 s, and the sideslip drifted with it."""
+    from gripwatch.estimation.ekf import FilterTuning
+    from gripwatch.estimation.estimator import Estimator, EstimatorTuning
+    from gripwatch.estimation.process_model import S
+
+    nominal, truth = cars
+    log = simulation.simulate("benign", mu=0.9, vehicle=truth, seed=3, duration=150.0,
+                              noise=False)
+    log["yaw_rate"] += 0.008
+    p0 = dict(FilterTuning().p0, bias_yaw_rate=0.003)  # a gyro that needs calibrating
+    est = Estimator(nominal, tuning=EstimatorTuning(filter=FilterTuning(p0=p0)),
+                    columns=list(log.columns))
+    learnt = []
+    for k, row in enumerate(log.to_dict("records")):
+        est.step(row)
+        if k in (1000, len(log) - 1):
+            learnt.append(est.x[S.BIAS_YAW_RATE])
+    assert learnt[0] == pytest.approx(0.008, abs=0.001)
+    assert learnt[1] == pytest.approx(0.008, abs=0.0008)  # 0.0066 with the decay

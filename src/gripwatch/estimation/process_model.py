@@ -308,6 +308,13 @@ class ModelTuning:
         prior_fz_min_fraction: -, the prior's normal force is at least this times static.
         drag: kg/m, generic aerodynamic drag c_d (force c_d vx |vx|; 0.5 rho C_d A of a sedan).
         tau_bias: s, correlation time of the sensor biases (Gauss-Markov, nearly constant).
+            Long against any log: with their small process noise (FilterTuning.q) a 600 s
+            decay said a bias stays within 1.7e-5 rad/s of 0, and pulled one that was learnt
+            back towards 0 (a gyro offset of 0.008 rad/s to 0.0066 in 150 s; in the ten-minute
+            benign drive with 0.01 rad/s of offset 45 false events, 8 now). A gyro offset
+            beyond about 0.003 rad/s wants a wider prior too: ``FilterTuning.p0
+            ["bias_yaw_rate"]`` 0.003 (default 1e-4) takes +-0.01 rad/s with 0 and 1 events,
+            at a cost (the project's maneuvers' sideslip median 0.097 -> 0.149 deg).
         lock_omega, lock_width: rad/s, a wheel turning slower than lock_omega (blend width
             lock_width) counts as locked: eq. (7) is switched off, since the brake torque then
             no longer says what the tire transmits.
@@ -330,7 +337,7 @@ class ModelTuning:
     mu_prior: float = 0.8
     prior_fz_min_fraction: float = 0.05
     drag: float = 0.4
-    tau_bias: float = 600.0
+    tau_bias: float = 1.0e5
     tau_cornering_stiffness: float = 600.0
     stiffness_slip: float = 0.003
     lock_omega: float = 2.0
