@@ -251,7 +251,8 @@ def test_straight_driving_does_not_teach_the_cornering_stiffness(cars, seed):
     """Near zero slip a tire's lateral force is not C alpha (ply steer, conicity, a gyro's
     bias drifting the sideslip): taken as evidence, 30 s straight at 108 km/h drove the
     stiffness to its floor of 4 /rad (the truth's is about 17) and doubled the sideslip's
-    error in the next curves. Now the evidence counts by the slip (stiffness_slip)."""
+    error in the next curves. Now the evidence counts by the slip (stiffness_slip). On
+    seeds 3, 6 and 8 the steer sensor's error still pulls it to 5.2-8.0 early on."""
     from gripwatch.estimation.ekf import FilterTuning
     from gripwatch.estimation.estimator import EstimatorTuning
     from gripwatch.estimation.process_model import ModelTuning
@@ -273,25 +274,31 @@ def test_straight_driving_does_not_teach_the_cornering_stiffness(cars, seed):
     assert low_before < 5.0 and beta_before > 1.8 * beta  # 4.0, 0.28-0.31 deg
 
 
-def test_a_learnt_gyro_offset_is_kept_not_decayed(cars):
-    """A sensor bias is nearly constant: with a 600 s Gauss-Markov decay (and the bias's
-    small process noise) the filter pulled a learnt yaw-gyro offset of 0.008 rad/s back to
-    0.0066 within 150 s, and the sideslip drifted with it."""
+def test_an_uncalibrated_gyro_is_learnt_with_its_documented_tuning(cars):
+    """A gyro offset of 0.008 rad/s, beyond the default prior's reach: with the tuning the
+    README names (a wider bias prior, a long tau_bias) it is learnt and kept; with the
+    default 600 s decay the learnt offset fell back to 0.0066 within 150 s."""
     from gripwatch.estimation.ekf import FilterTuning
     from gripwatch.estimation.estimator import Estimator, EstimatorTuning
-    from gripwatch.estimation.process_model import S
+    from gripwatch.estimation.process_model import ModelTuning, S
 
     nominal, truth = cars
     log = simulation.simulate("benign", mu=0.9, vehicle=truth, seed=3, duration=150.0,
                               noise=False)
     log["yaw_rate"] += 0.008
-    p0 = dict(FilterTuning().p0, bias_yaw_rate=0.003)  # a gyro that needs calibrating
-    est = Estimator(nominal, tuning=EstimatorTuning(filter=FilterTuning(p0=p0)),
-                    columns=list(log.columns))
-    learnt = []
-    for k, row in enumerate(log.to_dict("records")):
-        est.step(row)
-        if k in (1000, len(log) - 1):
-            learnt.append(est.x[S.BIAS_YAW_RATE])
-    assert learnt[0] == pytest.approx(0.008, abs=0.001)
-    assert learnt[1] == pytest.approx(0.008, abs=0.0008)  # 0.0066 with the decay
+    p0 = dict(FilterTuning().p0, bias_yaw_rate=0.003)
+
+    def learnt(tau):
+        tuning = EstimatorTuning(filter=FilterTuning(p0=p0, model=ModelTuning(tau_bias=tau)))
+        est = Estimator(nominal, tuning=tuning, columns=list(log.columns))
+        values = []
+        for k, row in enumerate(log.to_dict("records")):
+            est.step(row)
+            if k in (1000, len(log) - 1):
+                values.append(est.x[S.BIAS_YAW_RATE])
+        return values
+
+    early, late = learnt(1.0e5)
+    assert early == pytest.approx(0.008, abs=0.001)
+    assert late == pytest.approx(0.008, abs=0.0008)  # 0.0079 measured
+    assert learnt(ModelTuning().tau_bias)[1] < 0.0072  # 0.0065: the decay

@@ -308,13 +308,15 @@ class ModelTuning:
         prior_fz_min_fraction: -, the prior's normal force is at least this times static.
         drag: kg/m, generic aerodynamic drag c_d (force c_d vx |vx|; 0.5 rho C_d A of a sedan).
         tau_bias: s, correlation time of the sensor biases (Gauss-Markov, nearly constant).
-            Long against any log: with their small process noise (FilterTuning.q) a 600 s
-            decay said a bias stays within 1.7e-5 rad/s of 0, and pulled one that was learnt
-            back towards 0 (a gyro offset of 0.008 rad/s to 0.0066 in 150 s; in the ten-minute
-            benign drive with 0.01 rad/s of offset 45 false events, 8 now). A gyro offset
-            beyond about 0.003 rad/s wants a wider prior too: ``FilterTuning.p0
-            ["bias_yaw_rate"]`` 0.003 (default 1e-4) takes +-0.01 rad/s with 0 and 1 events,
-            at a cost (the project's maneuvers' sideslip median 0.097 -> 0.149 deg).
+            With their small process noise the decay holds a bias near 0: it pulls a learnt
+            gyro offset back (0.008 rad/s to 0.0066 in 150 s), which keeps an hour-long log's
+            biases from drifting with the steering sensor's bias (the filter takes the steer as
+            exact: at 1e5 s the yaw-rate bias ended an hour 8.7 sigma off). A gyro offset
+            beyond about 0.003 rad/s needs both a wider prior and a long ``tau_bias``:
+            ``FilterTuning.p0["bias_yaw_rate"]`` 0.003 (default 1e-4) with 1e5 s takes
+            +-0.01 rad/s with 0 and 1 events in the ten-minute benign drive (45 and 22
+            with the defaults), at a cost on clean logs (the project's maneuvers' sideslip
+            median 0.097 -> 0.149 deg) and on hour-long ones.
         lock_omega, lock_width: rad/s, a wheel turning slower than lock_omega (blend width
             lock_width) counts as locked: eq. (7) is switched off, since the brake torque then
             no longer says what the tire transmits.
@@ -337,7 +339,7 @@ class ModelTuning:
     mu_prior: float = 0.8
     prior_fz_min_fraction: float = 0.05
     drag: float = 0.4
-    tau_bias: float = 1.0e5
+    tau_bias: float = 600.0
     tau_cornering_stiffness: float = 600.0
     stiffness_slip: float = 0.003
     lock_omega: float = 2.0
@@ -751,17 +753,21 @@ def prior_sigma(i, prior_force, x, p, longitudinal=False):
 def stiffness_evidence(i, x, u, p):
     """Share (0-1) of wheel i's lateral prior's evidence that may move the cornering stiffness.
 
-    Near zero slip a tire's lateral force is not C alpha: ply steer and conicity give a
-    force at zero slip, or none at a small one (the simulator's Magic Formula tire has both),
-    and a gyro's bias drifts the sideslip while the forces stay 0. Taken as evidence of C,
-    a straight 30 s at 108 km/h drove the stiffness from 14 to its floor of 4 /rad (the
-    truth's is about 17), and with it every slip angle of the next curves. The evidence
-    counts with the weight (alpha/a0)^2 / (1 + (alpha/a0)^2), a0 = ``P.STIFFNESS_SLIP``: a
-    fifth at a0 / 2, a half at a0 (0.17 deg by default), 0.9 at 3 a0 (ekf.update scales the
-    row's stiffness entry by it). Measured on the ten-minute benign drive: the stiffness
-    ends at 10.8 /rad (5.4 before) and the sideslip's RMSE is 0.15 deg (0.32); a0 = 0.01
-    held it better (12.7, 0.11 deg) but slowed its learning on the independent model's
-    ramp steers (sideslip 0.26 -> 0.30 deg at mu 0.8), where 0.003 leaves them as they were.
+    Near zero slip the slip the filter sees is mostly its inputs' error (the steering angle,
+    which it takes as exact, and the gyro, each with a noise and a bias) and a tire's force
+    there is not C alpha (ply steer, conicity): taken as evidence of C, a straight 30 s at
+    108 km/h drove the stiffness from 14 to its floor of 4 /rad (the truth's is about 17),
+    and with it every slip angle of the next curves. The evidence counts with the weight
+    (alpha/a0)^2 / (1 + (alpha/a0)^2), a0 = ``P.STIFFNESS_SLIP``: a fifth at a0 / 2, a half
+    at a0 (0.17 deg by default), 0.9 at 3 a0 (ekf.update scales the row's stiffness entry by
+    it). Measured on the ten-minute benign drive: the stiffness ends at 10.8-12.1 /rad (5.4-6.1
+    before) and the sideslip's RMSE is 0.12-0.15 deg (0.29-0.32), eight runs; on three of
+    eight 90 s drives the steer error still pulls it to 5-8 /rad early on. The fourth power
+    held it at 10-11 there and the sideslip at 0.10-0.12 deg, but the detector, whose
+    friction floor is met sooner by a tire whose peak friction the truer slips leave
+    unidentified, then raised 7 false friction warnings over those eight drives (the square:
+    1; none before). The independent model's ramp steers, which learn the stiffness at
+    larger slips, are left as they were by either.
     """
     a0 = p[64]
     if not a0 > 0.0:
