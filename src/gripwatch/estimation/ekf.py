@@ -85,6 +85,7 @@ from gripwatch.estimation.process_model import (
     pack_params,
     prior_sigma,
     rolling_row,
+    stiffness_evidence,
 )
 from gripwatch.wheels import WHEEL_NAMES
 
@@ -390,7 +391,7 @@ def _weigh_stiffness_column(i, x, u, p, idx, val, nnz):
     of :func:`process_model.stiffness_evidence`. Near zero slip the row then neither moves
     the stiffness nor correlates it with the states it updates (scaling only the gain still
     built that correlation, through which the next rows moved the stiffness as before)."""
-    weight = pm.stiffness_evidence(i, x, u, p)
+    weight = stiffness_evidence(i, x, u, p)  # a global name: the numpy twin's plain Python
     for jj in range(nnz):
         if idx[jj] == _CORNERING:
             val[jj] *= weight

@@ -1107,17 +1107,15 @@ def estimate(log, vehicle=None, sensors: str = "standard",
             f"{slog.source}: column 't': the median interval between samples is "
             f"{typical:.6g} s, longer than max_gap ({est.tuning.max_gap:g} s): t must be in "
             "seconds (is it in milliseconds?)")
-    decelerating = _unexplained_deceleration(frame, est.u_mask, est.vehicle.mass.total,
-                                             est.vehicle.tire.unloaded_radius)
-    if decelerating is not None:
-        warnings.warn(f"{slog.source}: the log has no brake torques (brake_torque_XX, taken as"
-                      f" 0), yet the car decelerates by more than 2 m/s^2 from t ="
-                      f" {decelerating:.6g} s: the wheels' longitudinal forces, the friction"
-                      " and the mass are wrong there; log the brake torques", stacklevel=2)
     tire = est.vehicle.tire
-    implausible = plausibility.implausible_sensors(
-        frame, tire.effective_rolling_radius or tire.unloaded_radius,
-        est.vehicle.geometry.wheelbase) + plausibility.stuck_sensors(frame)
+    braked = bool(est.u_mask[pm.U.BRAKE_TORQUE_FL:pm.U.BRAKE_TORQUE_RR + 1].any())
+    implausible = (
+        plausibility.unexplained_deceleration(frame, braked, est.vehicle.mass.total,
+                                              tire.unloaded_radius)
+        + plausibility.implausible_sensors(frame,
+                                           tire.effective_rolling_radius or tire.unloaded_radius,
+                                           est.vehicle.geometry.wheelbase)
+        + plausibility.stuck_sensors(frame))
     for note in implausible:
         warnings.warn(f"{slog.source}: {note}", stacklevel=2)
     if n and t[-1] - t[0] < 1.0:
@@ -1186,30 +1184,3 @@ def _unobservable(sensors: str, est: Estimator) -> list[str]:
     if not est.u_mask[pm.U.BRAKE_TORQUE_FL:pm.U.BRAKE_TORQUE_RR + 1].any():
         notes.append("brake torques (none in the log: taken as 0, the spec's default)")
     return notes
-
-
-def _unexplained_deceleration(frame: pd.DataFrame, u_mask: np.ndarray,
-                              mass: float, radius: float) -> float | None:
-    """Start of 0.5 s of braking (ax below -2 m/s^2) that the log's torques do not explain,
-    when it has no brake torques: the spec takes them as 0, and the filter then puts the
-    deceleration's force where eq. (7) allows none."""
-    if u_mask[pm.U.BRAKE_TORQUE_FL:pm.U.BRAKE_TORQUE_RR + 1].any() or len(frame) < 3:
-        return None
-    t = frame["t"].to_numpy(dtype=float)
-    ax = pd.Series(frame["ax"].to_numpy(dtype=float)).rolling(5, center=True,
-                                                               min_periods=1).median()
-    drive = np.zeros(len(frame))
-    for w in WHEEL_NAMES:
-        if f"drive_torque_{w}" in frame:
-            drive += np.nan_to_num(frame[f"drive_torque_{w}"].to_numpy(dtype=float))
-    # a negative drive torque (engine braking, regeneration) explains its share
-    braking = (ax.to_numpy() < -2.0) & (drive > 0.5 * mass * ax.to_numpy() * radius)
-    start = None
-    for k in range(len(t)):
-        if not braking[k]:
-            start = None
-        elif start is None:
-            start = k
-        elif t[k] - t[start] >= 0.5:
-            return float(t[start])
-    return None

@@ -18,7 +18,8 @@ not trip them):
   steering-wheel angle, and of the yaw rate's sign.
 
 A fourth finds a stuck sensor: a value held exactly while what it measures visibly changes
-(the yaw rate while ay swings, ax while the speed falls).
+(the yaw rate while ay swings, ax while the speed falls). A fifth, a braking the log's
+torques do not explain when it has no brake torques (the spec takes them as 0).
 
 Each gives a message naming the column and the likely cause; the estimator warns with it.
 Quantiles, not means, judge the turns: a sliding car and a saturated front axle break the
@@ -45,6 +46,13 @@ def _ratios(num: np.ndarray, den: np.ndarray, mask: np.ndarray) -> np.ndarray | 
 
 def _smooth(values: np.ndarray, samples: int) -> np.ndarray:
     return pd.Series(values).rolling(samples, center=True, min_periods=1).mean().to_numpy()
+
+
+def _runs(same_as_previous: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(starts, stops) of the runs of a sequence, stop inclusive: a run goes on while
+    ``same_as_previous[k]`` is true (its first entry is ignored)."""
+    starts = np.flatnonzero(np.r_[True, ~same_as_previous[1:]])
+    return starts, np.r_[starts[1:], len(same_as_previous)] - 1
 
 
 def implausible_sensors(frame: pd.DataFrame, rolling_radius: float,
@@ -120,6 +128,8 @@ def implausible_sensors(frame: pd.DataFrame, rolling_radius: float,
                          " be in rad/s (R the vehicle file's rolling radius,"
                          f" {rolling_radius:.3f} m)")
 
+    if speed_in_kmh:  # the turns' relations take the speed too: one cause, one message
+        return notes
     # A car that does not slide turns no faster than its lateral acceleration allows: r V at
     # most a little over the largest ay. Far above it, throughout the turns, r is not in
     # rad/s; within it, the upper quintile of ay / (r V) is near 1 (a sliding car turns
@@ -128,8 +138,6 @@ def implausible_sensors(frame: pd.DataFrame, rolling_radius: float,
     ay_max = float(np.nanpercentile(np.abs(ay), 99))
     turning = steady_turn & (centripetal > 0.5)
     lateral = None
-    if speed_in_kmh:  # the turns' relations take the speed too: one cause, one message
-        return notes
     if np.count_nonzero(turning) >= MIN_SAMPLES and (
             np.median(centripetal[turning]) > 3.0 * max(ay_max, 1.0)):
         notes.append(f"column 'yaw_rate': in turns yaw_rate * speed is"
@@ -193,8 +201,7 @@ def stuck_sensors(frame: pd.DataFrame) -> list[str]:
         if other is None:
             other = frame[witness].to_numpy(dtype=float)
         # runs of one exact value (a NaN, a dropout, is never equal: it ends a run)
-        starts = np.flatnonzero(np.r_[True, values[1:] != values[:-1]])
-        stops = np.r_[starts[1:], len(values)] - 1
+        starts, stops = _runs(np.r_[False, values[1:] == values[:-1]])
         long = np.flatnonzero(t[stops] - t[starts] >= STUCK_SECONDS)
         for j in long:
             a, b = starts[j], stops[j] + 1
@@ -210,3 +217,32 @@ def stuck_sensors(frame: pd.DataFrame) -> list[str]:
                              f" {unit}: a stuck sensor?")
                 break
     return notes
+
+
+def unexplained_deceleration(frame: pd.DataFrame, has_brake_torques: bool, mass: float,
+                             radius: float) -> list[str]:
+    """A message for 0.5 s of braking (ax below -2 m/s^2) that the log's torques do not
+    explain, when it has no brake torques: the spec takes them as 0, and the filter then
+    puts the deceleration's force where eq. (7) allows none. ``mass`` (kg) and ``radius``
+    (m, the unloaded one) are the vehicle file's."""
+    if has_brake_torques or len(frame) < 3:
+        return []
+    t = frame["t"].to_numpy(dtype=float)
+    ax = pd.Series(frame["ax"].to_numpy(dtype=float)).rolling(5, center=True,
+                                                               min_periods=1).median()
+    ax = ax.to_numpy()
+    drive = np.zeros(len(frame))
+    for w in WHEEL_NAMES:
+        if f"drive_torque_{w}" in frame:
+            drive += np.nan_to_num(frame[f"drive_torque_{w}"].to_numpy(dtype=float))
+    # a negative drive torque (engine braking, regeneration) explains its share
+    braking = (ax < -2.0) & (drive > 0.5 * mass * ax * radius)
+    starts, stops = _runs(np.r_[False, braking[1:] == braking[:-1]])
+    long = [a for a, b in zip(starts, stops, strict=True)
+            if braking[a] and t[b] - t[a] >= 0.5]
+    if not long:
+        return []
+    return [f"the log has no brake torques (brake_torque_XX, taken as 0), yet the car"
+            f" decelerates by more than 2 m/s^2 from t = {t[long[0]]:.6g} s: the wheels'"
+            " longitudinal forces, the friction and the mass are wrong there; log the brake"
+            " torques"]
