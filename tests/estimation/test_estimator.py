@@ -502,3 +502,39 @@ def test_a_log_too_short_to_settle_says_so(ramp):
     with pytest.warns(UserWarning, match="5 sample.*too short"):
         result = estimate(frame.iloc[:5], vehicle)
     assert len(result.frame) == 5
+
+
+def test_the_slip_steer_follows_the_tires_first_order_relaxation():
+    """A step of the steer at 20 m/s reaches the front tires' slip as
+    1 - exp(-v t / sigma) (Pacejka 2012, sec. 7.2.1), sigma the relaxation length; with the
+    relaxation off it is the input at once (NaN: the prior takes u itself)."""
+    from gripwatch.estimation.ekf import FilterTuning
+    from gripwatch.estimation.estimator import Estimator, EstimatorTuning
+    from gripwatch.estimation.process_model import ModelTuning, P, S
+
+    vehicle = load_vehicle()
+    sigma = ModelTuning().relaxation_length
+    assert sigma == 0.5
+    for length in (sigma, 0.0):
+        tuning = EstimatorTuning(filter=FilterTuning(model=ModelTuning(relaxation_length=length)))
+        est = Estimator(vehicle, tuning=tuning, columns=["t", "speed", "steer"])
+        seen = []
+        for k in range(40):
+            steer = 0.0 if k < 10 else 0.01
+            est.step({"t": 0.01 * k, "speed": 20.0, "steer": steer})
+            seen.append((est.p[P.SLIP_STEER], est.x[S.VX]))
+        if length > 0.0:
+            # the filter's vx (its prediction, within 1e-3 of the update's) is the relaxation's
+            # speed: integrate with it
+            expected, value = [], 0.0
+            for k, (_, vx) in enumerate(seen):
+                steer = 0.0 if k < 10 else 0.01
+                value = steer if k == 0 else value + (1 - math.exp(-vx * 0.01 / sigma)) * (
+                    steer - value)
+                expected.append(value)
+            np.testing.assert_allclose([s for s, _ in seen], expected, rtol=1e-3)
+            assert seen[10][0] == pytest.approx(0.01 * (1 - math.exp(-20 * 0.01 / sigma)),
+                                                rel=0.02)  # one interval after the step
+            assert 0.0099 < seen[-1][0] < 0.01
+        else:
+            assert all(math.isnan(s) for s, _ in seen)

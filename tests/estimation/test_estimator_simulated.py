@@ -251,8 +251,7 @@ def test_straight_driving_does_not_teach_the_cornering_stiffness(cars, seed):
     """Near zero slip a tire's lateral force is not C alpha (ply steer, conicity, a gyro's
     bias drifting the sideslip): taken as evidence, 30 s straight at 108 km/h drove the
     stiffness to its floor of 4 /rad (the truth's is about 17) and doubled the sideslip's
-    error in the next curves. Now the evidence counts by the slip (stiffness_slip). On
-    seeds 3, 6 and 8 the steer sensor's error still pulls it to 5.2-8.0 early on."""
+    error in the next curves. Now the evidence counts by the slip (stiffness_slip)."""
     from gripwatch.estimation.ekf import FilterTuning
     from gripwatch.estimation.estimator import EstimatorTuning
     from gripwatch.estimation.process_model import ModelTuning
@@ -272,6 +271,34 @@ def test_straight_driving_does_not_teach_the_cornering_stiffness(cars, seed):
     assert np.degrees(beta) < 0.2  # 0.11-0.14
     low_before, beta_before = run(0.0)
     assert low_before < 5.0 and beta_before > 1.8 * beta  # 4.0, 0.28-0.31 deg
+
+
+@pytest.mark.parametrize("seed", [3, 8])
+def test_the_steer_sensors_noise_no_longer_pulls_the_stiffness_down(cars, seed):
+    """Taken into the front slips at once, the steering sensor's white noise (0.5 mrad) is
+    an error in the priors' regressor, which biases the stiffness low: on 90 s benign drives
+    it fell to 5.2 and 7.8 /rad (seeds 3, 8; 13.4-13.7 with noise-free steer). Through the
+    tires' relaxation (relaxation_length) it holds at 10.3 and 12.2, and the sideslip's RMSE
+    falls from 0.19 and 0.15 deg to 0.11 and 0.08."""
+    from gripwatch.estimation.ekf import FilterTuning
+    from gripwatch.estimation.estimator import EstimatorTuning
+    from gripwatch.estimation.process_model import ModelTuning
+
+    nominal, truth = cars
+    log = simulation.simulate("benign", mu=0.9, vehicle=truth, seed=seed, duration=90.0)
+    true_beta = np.arctan2(log["true_vy"], log["true_vx"])
+
+    def run(length):
+        tuning = EstimatorTuning(filter=FilterTuning(model=ModelTuning(
+            relaxation_length=length)))
+        est = estimate(log, nominal, tuning=tuning).frame
+        return est["cornering_stiffness"].min(), np.degrees(np.sqrt(np.mean(
+            (est["sideslip"] - true_beta) ** 2)))
+
+    low, beta = run(ModelTuning().relaxation_length)
+    low_before, beta_before = run(0.0)
+    assert low > 10.0 and low > low_before + 2.0
+    assert beta < 0.12 and beta < 0.75 * beta_before
 
 
 def test_an_uncalibrated_gyro_is_learnt_with_its_documented_tuning(cars):
@@ -302,3 +329,23 @@ def test_an_uncalibrated_gyro_is_learnt_with_its_documented_tuning(cars):
     assert early == pytest.approx(0.008, abs=0.001)
     assert late == pytest.approx(0.008, abs=0.0008)  # 0.0079 measured
     assert learnt(ModelTuning().tau_bias)[1] < 0.0072  # 0.0065: the decay
+
+
+@pytest.mark.xfail(strict=True, reason="issue 3, not met: over an hour of gentle driving the "
+                   "peak friction drifts down to 0.21 +- 0.13 on a mu 0.8 road (README)")
+def test_an_hour_of_gentle_driving_claims_no_low_friction(cars):
+    """Issue 3: the peak friction never reads confidently low in gentle driving. The
+    hour-long benign drive (seed 3) is straight after its first ten minutes (the tires use
+    0.02-0.04 of their friction); there the posterior drifts down, to 0.37 +- 0.25 without
+    the tires' relaxation and to 0.21 +- 0.13 with it, whose upper bound (1.5 sigma, the
+    detector's) falls below 0.4 after 56 min. Gating the update on a friction in use of 0.1
+    held it at 0.67 +- 0.31 but lost the mu 0.3 braking's low-friction events."""
+    nominal, truth = cars
+    log = simulation.simulate("benign", mu=0.8, vehicle=truth, seed=3, duration=3600.0)
+    est = estimate(log, nominal).frame
+    late = est["t"] > 600.0
+    true_use = np.hypot(log["true_fx_fl"], log["true_fy_fl"]) / log["true_fz_fl"]
+    assert true_use[late].max() < 0.1  # gentle: the precondition, not the claim
+    for w in WHEELS:
+        upper = est[f"mu_{w}"] + 1.5 * est[f"mu_{w}_std"]
+        assert upper[late].min() >= 0.4, (w, upper[late].min())

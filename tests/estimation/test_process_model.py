@@ -339,3 +339,25 @@ def test_each_axles_force_pitches_the_body_about_its_own_cg_height(veh):
         moment = pm.f(x, u, p)[S.PITCH_RATE] * car.inertia.pitch
         assert moment == pytest.approx((height + 0.3) * 1000.0 - 1000.0 / m.total
                                        * unsprung_arm, rel=1e-9), wheel
+
+
+def test_front_lateral_priors_see_the_relaxed_steer(params):
+    """The front tires' lateral priors (and the stiffness evidence) take the steer the
+    estimator's relaxation left in ``P.SLIP_STEER``; the longitudinal priors, the rear tires
+    and an unset (NaN) slot take the input itself."""
+    rng = np.random.default_rng(5)
+    x = random_state(rng, params)
+    u = random_input(rng)
+    relaxed = params.copy()
+    relaxed[P.SLIP_STEER] = u[U.STEER] - 0.02
+    u_relaxed = u.copy()
+    u_relaxed[U.STEER] = relaxed[P.SLIP_STEER]
+    assert math.isnan(params[P.SLIP_STEER])
+    for k in (Z.FY_PRIOR_FL, Z.FY_PRIOR_FR):
+        assert pm.prior_force(k, x, u, relaxed) == pm.prior_force(k, x, u_relaxed, params)
+        assert pm.prior_force(k, x, u, relaxed) != pm.prior_force(k, x, u, params)
+        i = k - Z.FY_PRIOR_FL
+        assert pm.stiffness_evidence(i, x, u, relaxed) == pm.stiffness_evidence(
+            i, x, u_relaxed, params)
+    for k in (Z.FY_PRIOR_RL, Z.FY_PRIOR_RR, Z.FX_PRIOR_FL, Z.FX_PRIOR_FR):
+        assert pm.prior_force(k, x, u, relaxed) == pm.prior_force(k, x, u, params)

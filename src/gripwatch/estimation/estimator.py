@@ -422,6 +422,15 @@ def run_kernel(
             clock[K_STARTED] = 1.0
         clock[K_T_PREV] = tk
         p[P.UPDATE_INTERVAL] = dt if dt > 0.0 else _PRIOR_REFERENCE_INTERVAL
+        # the steer as the front tires' slip sees it, through their relaxation (pm.slip_steer)
+        relax = p[P.RELAXATION_LENGTH]
+        if relax > 0.0:
+            if dt > 0.0 and not math.isnan(p[P.SLIP_STEER]):
+                speed = max(abs(x[S.VX]), p[P.SLIP_SPEED])
+                p[P.SLIP_STEER] += (1.0 - math.exp(-speed * dt / relax)) * (
+                    uk[0] - p[P.SLIP_STEER])
+            else:
+                p[P.SLIP_STEER] = uk[0]
         nis, n_used = ekf.update(x, cov, z[k], z_valid, uk, p, r_diag, gate, var_bounds,
                                  ws, status)
         for j in range(uk.shape[0]):
@@ -429,6 +438,7 @@ def run_kernel(
         for m in range(N_MEAS):
             status_counts[m, status[m]] += 1
         steer = uk[0]
+        slip_steer = pm.slip_steer(uk, p)
         # the vehicle's mass from the longitudinal balance (eq. 7 per wheel against m a_x)
         if cfg[C_MASS] > 0.0:
             for i in range(4):
@@ -498,7 +508,7 @@ def run_kernel(
                     a = dt / radius_free[1, i]
                     radius_free[0, i] += a * (vxw / om_meas - radius_free[0, i])
             sx, sy, vsx, vsy, vxw = _wheel_slip(
-                i, x, cov, steer, p, z[k, Z_OMEGA + i], r_diag[Z_OMEGA + i],
+                i, x, cov, slip_steer, p, z[k, Z_OMEGA + i], r_diag[Z_OMEGA + i],
                 radius_free[0, i], cfg[C_RADIUS_STD] ** 2)
             wheel_slip[0, i] = sx
             wheel_slip[1, i] = sy

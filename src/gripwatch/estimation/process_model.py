@@ -263,7 +263,9 @@ class P(IntEnum):
     TAU_CORNERING = 62        # s, the cornering-stiffness state relaxes to C_ALPHA so slowly
     UPDATE_INTERVAL = 63      # s, time since the previous update (callers set it; see ekf)
     STIFFNESS_SLIP = 64       # rad, slip angle from which a lateral prior teaches the stiffness
-    N = 65
+    RELAXATION_LENGTH = 65    # m, the tires' lateral relaxation length (<= 0: none)
+    SLIP_STEER = 66           # rad, the steer as the front tires' slip sees it (NaN: the input)
+    N = 67
 
 
 N_PARAMS = int(P.N)
@@ -296,6 +298,11 @@ class ModelTuning:
             share of the load (locked wheels share one sliding friction).
         tau_cornering_stiffness: s, correlation time of the cornering-stiffness state (it
             relaxes to c_alpha, its prior, this slowly).
+        relaxation_length: m, the tires' lateral relaxation length sigma_alpha: the front
+            tires' slip takes the steer through the first-order lag
+            ``sigma dalpha'/dt + |v_x| alpha' = |v_x| alpha`` (Pacejka 2012, sec. 7.2.1), so
+            that their tire priors and slips see the steer as a tire does
+            (:func:`slip_steer`); <= 0: at once.
         stiffness_slip: rad, a lateral prior informs the cornering stiffness with the weight
             (alpha / stiffness_slip)^2 / (1 + (alpha / stiffness_slip)^2) of its evidence
             (:func:`stiffness_evidence`); <= 0: fully at any slip.
@@ -315,8 +322,9 @@ class ModelTuning:
             beyond about 0.003 rad/s needs both a wider prior and a long ``tau_bias``:
             ``FilterTuning.p0["bias_yaw_rate"]`` 0.003 (default 1e-4) with 1e5 s takes
             +-0.01 rad/s with 0 and 1 events in the ten-minute benign drive (45 and 22
-            with the defaults), at a cost on clean logs (the project's maneuvers' sideslip
-            median 0.097 -> 0.149 deg) and on hour-long ones.
+            with the defaults; 31 and 11 since the tires' relaxation, and 0 and 0 with that
+            tuning), at a cost on clean logs (the project's maneuvers' sideslip median
+            0.061 -> 0.069 deg; 0.097 -> 0.149 before the relaxation) and on hour-long ones.
         lock_omega, lock_width: rad/s, a wheel turning slower than lock_omega (blend width
             lock_width) counts as locked: eq. (7) is switched off, since the brake torque then
             no longer says what the tire transmits.
@@ -342,6 +350,7 @@ class ModelTuning:
     tau_bias: float = 600.0
     tau_cornering_stiffness: float = 600.0
     stiffness_slip: float = 0.003
+    relaxation_length: float = 0.5
     lock_omega: float = 2.0
     lock_width: float = 0.3
     tau_lock: float = 0.2
@@ -423,6 +432,8 @@ def pack_params(vehicle, tuning=None) -> np.ndarray:
     p[P.TAU_CORNERING] = mt.tau_cornering_stiffness
     p[P.UPDATE_INTERVAL] = PRIOR_REFERENCE_INTERVAL
     p[P.STIFFNESS_SLIP] = mt.stiffness_slip
+    p[P.RELAXATION_LENGTH] = mt.relaxation_length
+    p[P.SLIP_STEER] = math.nan  # until a caller runs the relaxation (estimator.run_kernel)
     return p
 
 
@@ -772,10 +783,32 @@ def stiffness_evidence(i, x, u, p):
     a0 = p[64]
     if not a0 > 0.0:
         return 1.0
-    c, s, vxw, vyw = wheel_frame_velocity(i, x, u[0], p)
+    c, s, vxw, vyw = wheel_frame_velocity(i, x, slip_steer(u, p), p)
     q = vyw / math.sqrt(vxw * vxw + p[43] * p[43]) / a0
     q2 = q * q
     return q2 / (1.0 + q2)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def slip_steer(u, p):
+    """The road-wheel angle (rad) the front tires' lateral slip sees: the steer input after
+    the tire's relaxation, ``P.SLIP_STEER``, which the estimator's kernel keeps (NaN, as
+    :func:`pack_params` leaves it: the input ``u[0]`` itself).
+
+    A tire's lateral force follows its slip with the lag sigma / |v_x| (Pacejka 2012,
+    sec. 7.2.1; 17 ms at 30 m/s with sigma = 0.5 m), so the force at a sample answers the
+    steer of the last few samples, not the last one. Taken at once, the steering sensor's
+    white noise (0.5 mrad on the simulator's logs) entered every front prior's slip as an
+    error in the regressor, which pulled the cornering stiffness down as errors in
+    variables do: on three 90 s benign drives it fell from 14 to 5.2-8.0 /rad (13.4-13.7
+    with a noise- and bias-free steer); relaxed, it holds at 10.3-12.2. Only the steer is
+    relaxed: the slip's other terms, (v_y + x_i r) / v_x, come from the filter's states,
+    which are smooth already.
+    """
+    s = p[66]
+    if math.isnan(s):
+        return u[0]
+    return s
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
@@ -921,7 +954,7 @@ def measurement_row(k, x, u, p, idx, val):
     # Tire priors.
     lateral = k < 14
     i = (k - 10) % 4
-    c, s, vxw, vyw = wheel_frame_velocity(i, x, u[0], p)
+    c, s, vxw, vyw = wheel_frame_velocity(i, x, slip_steer(u, p) if lateral else u[0], p)
     xi = p[6 + i]
     yi = p[10 + i]
     # d(vxw, vyw) / d(vx, vy, r)
