@@ -331,21 +331,26 @@ def test_an_uncalibrated_gyro_is_learnt_with_its_documented_tuning(cars):
     assert learnt(ModelTuning().tau_bias)[1] < 0.0072  # 0.0065: the decay
 
 
-@pytest.mark.xfail(strict=True, reason="issue 3, not met: over an hour of gentle driving the "
-                   "peak friction drifts down to 0.21 +- 0.13 on a mu 0.8 road (README)")
 def test_an_hour_of_gentle_driving_claims_no_low_friction(cars):
     """Issue 3: the peak friction never reads confidently low in gentle driving. The
     hour-long benign drive (seed 3) is straight after its first ten minutes (the tires use
-    0.02-0.04 of their friction); there the posterior drifts down, to 0.37 +- 0.25 without
-    the tires' relaxation and to 0.21 +- 0.13 with it, whose upper bound (1.5 sigma, the
-    detector's) falls below 0.4 after 56 min. Gating the update on a friction in use of 0.1
-    held it at 0.67 +- 0.31 but lost the mu 0.3 braking's low-friction events."""
+    0.02-0.04 of their friction), where the slip is its own noise; fitted there, the
+    posterior drifted to 0.21 +- 0.13 on this mu 0.8 road, whose upper bound (1.5 sigma, the
+    detector's) fell below 0.4 after 56 min. The slip-noise gate (min_slip_snr) holds it
+    at 0.67-0.72, its sigma widening."""
+    from gripwatch.estimation.estimator import EstimatorTuning
+    from gripwatch.estimation.peak_friction import PeakFrictionTuning
+
     nominal, truth = cars
     log = simulation.simulate("benign", mu=0.8, vehicle=truth, seed=3, duration=3600.0)
-    est = estimate(log, nominal).frame
-    late = est["t"] > 600.0
+    late = (log["t"] > 600.0).to_numpy()
     true_use = np.hypot(log["true_fx_fl"], log["true_fy_fl"]) / log["true_fz_fl"]
     assert true_use[late].max() < 0.1  # gentle: the precondition, not the claim
-    for w in WHEELS:
-        upper = est[f"mu_{w}"] + 1.5 * est[f"mu_{w}_std"]
-        assert upper[late].min() >= 0.4, (w, upper[late].min())
+
+    def lowest_upper_bound(tuning=None):
+        est = estimate(log, nominal, tuning=tuning).frame
+        return min((est[f"mu_{w}"] + 1.5 * est[f"mu_{w}_std"])[late].min() for w in WHEELS)
+
+    assert lowest_upper_bound() > 0.7  # 0.85 measured
+    ungated = EstimatorTuning(peak=PeakFrictionTuning(min_slip_snr=0.0))
+    assert lowest_upper_bound(ungated) < 0.4  # 0.39: the drift the gate stops

@@ -141,9 +141,17 @@ Load sensitivity
 
 Identifiability
     Reported as ``identified`` when the posterior sigma is below ``identified_std``. Below
-    the speed ``min_speed``, with a near-zero normal force, or with a slip beyond
-    ``max_slip`` (locked or spinning wheel: the slip estimate is meaningless) no update is
-    made.
+    the speed ``min_speed``, with a near-zero normal force, with a slip beyond ``max_slip``
+    (locked or spinning wheel: the slip estimate is meaningless), or with a slip within its
+    noise (``s_x^2 / var_x + s_y^2 / var_y < min_slip_snr``, the variances with their
+    floors) no update is made. The last gate is for long straight driving: there the slip
+    is its error (a rolling radius a tenth of a per cent off is a slip of 0.001, the floor
+    0.004), and the fit, which takes the slip's magnitude, sees a slip that wanders while
+    the force stays put, a curve that has bent: over the hour-long benign drive's 50 min
+    straight (tires at 0.02-0.04 of their friction) every wheel's posterior drifted from
+    0.72 to 0.21 +- 0.13 on a road of 0.8, and the detector called the road slippery. With
+    the gate it holds at 0.67-0.72 while its sigma widens to 0.31 (the memory fading); no
+    other run moved by more than the last digit (thresholds of 0.25-1 alike).
 
 Departures: the paper has no peak-friction estimator; the brush model is the isotropic
 friction, anisotropic stiffness form with the force magnitude only (its direction is not
@@ -275,9 +283,10 @@ class PF(IntEnum):
     TRACK_MIX = 31
     SLIP_SCALE_TIME = 32
     SLIP_SCALE_MAX = 33
+    MIN_SLIP_SNR = 34
 
 
-N_PF = 34
+N_PF = 35
 
 
 @dataclass(frozen=True)
@@ -323,6 +332,8 @@ class PeakFrictionTuning:
     # holds, carried in each bin's fit (0: counted as white slip noise instead)
     slip_scale_time: float = 3.0
     slip_scale_max: float = 0.15  # largest one-sigma of that relative error, -
+    # no update where the slip is within its noise: s_x^2 / var_x + s_y^2 / var_y below this
+    min_slip_snr: float = 1.0
 
     def pack(self) -> np.ndarray:
         p = np.empty(N_PF)
@@ -605,6 +616,8 @@ def peak_friction_update(
     var_z = (y * y * normal_force_var + force_bias_var) / (fz * fz)
     vsx = slip_x_var + p[PF.SLIP_X_STD_FLOOR] ** 2
     vsy = slip_y_var + p[PF.SLIP_Y_STD_FLOOR] ** 2
+    if slip_x * slip_x / vsx + slip_y * slip_y / vsy < p[PF.MIN_SLIP_SNR]:
+        return False  # the slip is its noise: module docstring, "Identifiability"
     if t_scale > 0.0:
         vsy = p[PF.SLIP_Y_STD_FLOOR] ** 2  # the filter's part is in each bin's rho
     # real tires lose peak friction with load (5-10 % per doubling of the load)

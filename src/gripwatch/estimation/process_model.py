@@ -318,7 +318,8 @@ class ModelTuning:
             With their small process noise the decay holds a bias near 0: it pulls a learnt
             gyro offset back (0.008 rad/s to 0.0066 in 150 s), which keeps an hour-long log's
             biases from drifting with the steering sensor's bias (the filter takes the steer as
-            exact: at 1e5 s the yaw-rate bias ended an hour 8.7 sigma off). A gyro offset
+            exact: at 1e5 s the yaw-rate bias of the hour-long benign drive, seed 3, read
+            -0.0038 +- 0.00014 rad/s at the end against a true -0.00027; README). A gyro offset
             beyond about 0.003 rad/s needs both a wider prior and a long ``tau_bias``:
             ``FilterTuning.p0["bias_yaw_rate"]`` 0.003 (default 1e-4) with 1e5 s takes
             +-0.01 rad/s with 0 and 1 events in the ten-minute benign drive (45 and 22
