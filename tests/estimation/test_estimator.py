@@ -538,3 +538,16 @@ def test_the_slip_steer_follows_the_tires_first_order_relaxation():
             assert 0.0099 < seen[-1][0] < 0.01
         else:
             assert all(math.isnan(s) for s, _ in seen)
+
+
+def test_the_sensor_biases_reported_are_those_of_the_sensors_used(ramp):
+    from gripwatch.estimation.ekf import FilterTuning
+
+    frame, vehicle = ramp
+    standard = estimate(frame, vehicle).info["sensor_biases"]
+    assert set(standard) == {"bias_yaw_rate", "bias_ax", "bias_ay", "bias_roll_rate",
+                             "bias_pitch_rate", "bias_steer"}
+    paper = estimate(frame, vehicle, sensors="paper").info["sensor_biases"]
+    assert set(paper) == {"bias_yaw_rate", "bias_ax", "bias_ay", "bias_steer"}
+    value, sigma = paper["bias_steer"]
+    assert 0.0 < sigma <= FilterTuning().p0["bias_steer"] and abs(value) < 3.0 * sigma

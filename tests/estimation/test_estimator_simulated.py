@@ -278,8 +278,9 @@ def test_the_steer_sensors_noise_no_longer_pulls_the_stiffness_down(cars, seed):
     """Taken into the front slips at once, the steering sensor's white noise (0.5 mrad) is
     an error in the priors' regressor, which biases the stiffness low: on 90 s benign drives
     it fell to 5.2 and 7.8 /rad (seeds 3, 8; 13.4-13.7 with noise-free steer). Through the
-    tires' relaxation (relaxation_length) it holds at 10.3 and 12.2, and the sideslip's RMSE
-    falls from 0.19 and 0.15 deg to 0.11 and 0.08."""
+    tires' relaxation (relaxation_length) it holds at 12.3 and 13.2 (10.3 and 12.2 before
+    the steer's offset was a state), and the sideslip's RMSE falls from 0.19 and 0.15 deg to
+    0.076 and 0.060 (0.11 and 0.08)."""
     from gripwatch.estimation.ekf import FilterTuning
     from gripwatch.estimation.estimator import EstimatorTuning
     from gripwatch.estimation.process_model import ModelTuning
@@ -299,6 +300,39 @@ def test_the_steer_sensors_noise_no_longer_pulls_the_stiffness_down(cars, seed):
     low_before, beta_before = run(0.0)
     assert low > 10.0 and low > low_before + 2.0
     assert beta < 0.12 and beta < 0.75 * beta_before
+
+
+def test_a_steering_sensors_offset_is_learnt(cars):
+    """A steer 2 mrad off (0.03 deg at the road wheel, half a degree at the steering
+    wheel) on a clean benign drive: the bias_steer state learns it (0.0017 after 150 s, the
+    600 s decay pulling), and the sideslip stays within 0.05 deg; with the state held at 0
+    (its prior sigma 1e-9) the stiffness falls to its floor and the sideslip is 0.25 deg
+    off."""
+    from gripwatch.estimation.ekf import FilterTuning
+    from gripwatch.estimation.estimator import Estimator, EstimatorTuning
+    from gripwatch.estimation.process_model import S
+
+    nominal, truth = cars
+    log = simulation.simulate("benign", mu=0.9, vehicle=truth, seed=3, duration=150.0,
+                              noise=False)
+    log["steer"] += 0.002
+    true_beta = np.arctan2(log["true_vy"], log["true_vx"])
+
+    def run(p0_bias):
+        tuning = EstimatorTuning(filter=FilterTuning(p0=dict(FilterTuning().p0,
+                                                             bias_steer=p0_bias)))
+        est = Estimator(nominal, tuning=tuning, columns=list(log.columns))
+        rows = [est.step(row) for row in log.to_dict("records")]
+        beta = np.array([r["sideslip"] for r in rows])
+        rms = np.degrees(np.sqrt(np.mean((beta - true_beta) ** 2)))
+        return est.x[S.BIAS_STEER], rms, min(r["cornering_stiffness"] for r in rows)
+
+    bias, beta, _ = run(FilterTuning().p0["bias_steer"])
+    assert bias == pytest.approx(0.002, abs=0.0005)
+    held, beta_held, low_held = run(1e-9)
+    assert abs(held) < 1e-4  # its process noise only
+    assert beta < 0.06 and beta_held > 4.0 * beta  # 0.044 and 0.25 deg measured
+    assert low_held < 5.0  # the stiffness at its floor of 4 /rad
 
 
 def test_an_uncalibrated_gyro_is_learnt_with_its_documented_tuning(cars):
@@ -331,9 +365,16 @@ def test_an_uncalibrated_gyro_is_learnt_with_its_documented_tuning(cars):
     assert learnt(ModelTuning().tau_bias)[1] < 0.0072  # 0.0065: the decay
 
 
-def test_an_hour_of_gentle_driving_claims_no_low_friction(cars):
+@pytest.fixture(scope="module")
+def hour_drive(cars):
+    """The hour-long benign drive, seed 3, mu 0.8: curves for ten minutes, then straight."""
+    _, truth = cars
+    return simulation.simulate("benign", mu=0.8, vehicle=truth, seed=3, duration=3600.0)
+
+
+def test_an_hour_of_gentle_driving_claims_no_low_friction(cars, hour_drive):
     """Issue 3: the peak friction never reads confidently low in gentle driving. The
-    hour-long benign drive (seed 3) is straight after its first ten minutes (the tires use
+    hour-long benign drive is straight after its first ten minutes (the tires use
     0.02-0.04 of their friction), where the slip is its own noise; fitted there, the
     posterior drifted to 0.21 +- 0.13 on this mu 0.8 road, whose upper bound (1.5 sigma, the
     detector's) fell below 0.4 after 56 min. The slip-noise gate (min_slip_snr) holds it
@@ -341,8 +382,8 @@ def test_an_hour_of_gentle_driving_claims_no_low_friction(cars):
     from gripwatch.estimation.estimator import EstimatorTuning
     from gripwatch.estimation.peak_friction import PeakFrictionTuning
 
-    nominal, truth = cars
-    log = simulation.simulate("benign", mu=0.8, vehicle=truth, seed=3, duration=3600.0)
+    nominal, _ = cars
+    log = hour_drive
     late = (log["t"] > 600.0).to_numpy()
     true_use = np.hypot(log["true_fx_fl"], log["true_fy_fl"]) / log["true_fz_fl"]
     assert true_use[late].max() < 0.1  # gentle: the precondition, not the claim
@@ -354,3 +395,25 @@ def test_an_hour_of_gentle_driving_claims_no_low_friction(cars):
     assert lowest_upper_bound() > 0.7  # 0.85 measured
     ungated = EstimatorTuning(peak=PeakFrictionTuning(min_slip_snr=0.0))
     assert lowest_upper_bound(ungated) < 0.4  # 0.39: the drift the gate stops
+
+
+def test_the_uncalibrated_gyro_tuning_keeps_an_hours_yaw_bias(cars, hour_drive):
+    """The documented tuning for uncalibrated gyros (a wide yaw-rate bias prior, biases
+    kept from decaying) over an hour: with the steering sensor's offset a state, the yaw
+    rate bias ends within 2 sigma and 0.0005 rad/s of the truth (without that state it read
+    -0.0038 +- 0.00014 against -0.00027: the steer's offset, taken as exact, drove it), and
+    the steer's offset is learnt."""
+    from gripwatch.estimation.ekf import FilterTuning
+    from gripwatch.estimation.estimator import EstimatorTuning
+    from gripwatch.estimation.process_model import ModelTuning
+
+    nominal, _ = cars
+    log = hour_drive
+    true_gyro = float(np.median(log["yaw_rate"] - log["true_yaw_rate"]))
+    true_steer = float(np.median(log["steer"] - log["true_steer"]))
+    tuning = EstimatorTuning(filter=FilterTuning(p0=dict(FilterTuning().p0, bias_yaw_rate=0.003),
+                                                 model=ModelTuning(tau_bias=1e5)))
+    biases = estimate(log, nominal, tuning=tuning).info["sensor_biases"]
+    value, sigma = biases["bias_yaw_rate"]
+    assert abs(value - true_gyro) < min(2.0 * sigma, 0.0005), (value, sigma, true_gyro)
+    assert biases["bias_steer"][0] == pytest.approx(true_steer, abs=2e-4)

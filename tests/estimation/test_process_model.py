@@ -39,6 +39,7 @@ def random_state(rng, p):
     x[S.BIAS_YAW_RATE:S.BIAS_PITCH_RATE + 1] = rng.normal(0.0, 1e-3, 5)
     # a real stiffness: at 0 every slip entry of the lateral priors' rows would be 0
     x[S.CORNERING_STIFFNESS] = p[P.C_ALPHA] + rng.normal(0.0, 3.0)
+    x[S.BIAS_STEER] = rng.normal(0.0, 2e-3)
     return x
 
 
@@ -361,3 +362,20 @@ def test_front_lateral_priors_see_the_relaxed_steer(params):
             i, x, u_relaxed, params)
     for k in (Z.FY_PRIOR_RL, Z.FY_PRIOR_RR, Z.FX_PRIOR_FL, Z.FX_PRIOR_FR):
         assert pm.prior_force(k, x, u, relaxed) == pm.prior_force(k, x, u, params)
+
+
+def test_the_steer_bias_state_is_taken_off_the_front_slips_only(params):
+    """``bias_steer`` is the steering sensor's offset: the front lateral priors see
+    ``steer - bias``; the rear and the longitudinal priors do not depend on it."""
+    rng = np.random.default_rng(6)
+    x = random_state(rng, params)
+    u = random_input(rng)
+    shifted = x.copy()
+    shifted[S.BIAS_STEER] += 0.01
+    u_less = u.copy()
+    u_less[U.STEER] -= 0.01
+    for k in (Z.FY_PRIOR_FL, Z.FY_PRIOR_FR):
+        assert pm.prior_force(k, shifted, u, params) == pytest.approx(
+            pm.prior_force(k, x, u_less, params), rel=1e-12)
+    for k in (Z.FY_PRIOR_RL, Z.FY_PRIOR_RR, Z.FX_PRIOR_FL, Z.FX_PRIOR_RR):
+        assert pm.prior_force(k, shifted, u, params) == pm.prior_force(k, x, u, params)

@@ -883,7 +883,7 @@ class FilterTuning:
         "roll": 1e-9, "roll_rate": 3e-2, "omega": 1.0, "radius": 1e-8,
         "fx": 1e4, "fx_rate": 3e8, "fy": 1e4, "fy_rate": 1e9,
         "bias_yaw_rate": 1e-12, "bias_ax": 1e-8, "bias_ay": 1e-8, "bias_roll_rate": 1e-12,
-        "bias_pitch_rate": 1e-12, "cornering_stiffness": 0.01,
+        "bias_pitch_rate": 1e-12, "cornering_stiffness": 0.01, "bias_steer": 1e-12,
     })
     q_omega_no_drive_torque: float = 400.0
     # With a roll-rate gyro its integral holds the roll angle better than the roll model,
@@ -896,7 +896,7 @@ class FilterTuning:
         "roll": 0.01, "roll_rate": 0.05, "omega": 1.0, "radius": 0.005,
         "fx": 500.0, "fx_rate": 2000.0, "fy": 500.0, "fy_rate": 2000.0,
         "bias_yaw_rate": 1e-4, "bias_ax": 0.01, "bias_ay": 0.03, "bias_roll_rate": 1e-4,
-        "bias_pitch_rate": 1e-4, "cornering_stiffness": 4.0,
+        "bias_pitch_rate": 1e-4, "cornering_stiffness": 4.0, "bias_steer": 0.002,
     })
     var_max: dict = field(default_factory=lambda: {
         "vx": 10.0, "vy": 10.0, "yaw_rate": 1.0,
@@ -904,7 +904,7 @@ class FilterTuning:
         "roll": 0.1, "roll_rate": 1.0, "omega": 100.0, "radius": 0.02,
         "fx": 2e4, "fx_rate": 1e5, "fy": 2e4, "fy_rate": 1e5,
         "bias_yaw_rate": 0.01, "bias_ax": 0.5, "bias_ay": 0.5, "bias_roll_rate": 0.01,
-        "bias_pitch_rate": 0.01, "cornering_stiffness": 6.0,
+        "bias_pitch_rate": 0.01, "cornering_stiffness": 6.0, "bias_steer": 0.02,
     })
     var_min_fraction: float = 1e-12
     r: tuple = (0.1, 0.01, 0.15, 0.15, 0.1, 0.1, 0.1, 0.1, 0.01, 0.01) + (0.0,) * 8

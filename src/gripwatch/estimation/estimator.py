@@ -438,7 +438,7 @@ def run_kernel(
         for m in range(N_MEAS):
             status_counts[m, status[m]] += 1
         steer = uk[0]
-        slip_steer = pm.slip_steer(uk, p)
+        slip_steer = pm.tire_steer(x, uk, p)  # relaxed, less the sensor's offset
         # the vehicle's mass from the longitudinal balance (eq. 7 per wheel against m a_x)
         if cfg[C_MASS] > 0.0:
             for i in range(4):
@@ -851,8 +851,12 @@ class _Outputs:
 
 
 _KEPT_OVER_A_GAP = np.array([*range(S.RADIUS_FL, S.RADIUS_RR + 1),
-                             *range(S.BIAS_YAW_RATE, S.CORNERING_STIFFNESS + 1)])
+                             *range(S.BIAS_YAW_RATE, S.BIAS_STEER + 1)])
 """States that a restart after a gap keeps: the car's and the sensors', not the motion's."""
+_SENSOR_BIASES = ((S.BIAS_YAW_RATE, pm.Z.YAW_RATE), (S.BIAS_AX, pm.Z.AX), (S.BIAS_AY, pm.Z.AY),
+                  (S.BIAS_ROLL_RATE, pm.Z.ROLL_RATE), (S.BIAS_PITCH_RATE, pm.Z.PITCH_RATE),
+                  (S.BIAS_STEER, -1))
+"""(offset state, measurement row; -1: the steer input) of the sensor offsets reported."""
 
 
 class Estimator:
@@ -1028,7 +1032,8 @@ class Estimator:
         return self._one.row(0, t, self.tuning.peak.identified_std)
 
     def info(self) -> dict[str, Any]:
-        """Sensor set, measurement rows used, gate rejections, and NIS bookkeeping."""
+        """Sensor set, measurement rows used, gate rejections, NIS bookkeeping, and the
+        sensor offsets the filter ended with (``sensor_biases``: name -> (value, sigma))."""
         names = pm.MEASUREMENT_NAMES
         return {
             "sensors": self.sensors,
@@ -1045,6 +1050,11 @@ class Estimator:
             "used": {names[k]: int(self.status_counts[k, ekf.STATUS_USED])
                      for k in range(N_MEAS) if self.status_counts[k, ekf.STATUS_USED]},
             "samples": int(self.samples),
+            # the offsets of the sensors used, as the filter ends the log: (value, one-sigma)
+            "sensor_biases": {} if self.x is None else {
+                pm.STATE_NAMES[j]: (float(self.x[j]), math.sqrt(max(self.cov[j, j], 0.0)))
+                for j, row in _SENSOR_BIASES
+                if (self.z_valid[row] if row >= 0 else self.u_mask[pm.U.STEER])},
         }
 
 

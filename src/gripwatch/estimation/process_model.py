@@ -6,7 +6,7 @@ on the body with moments about the (sprung-mass) centre of gravity, ISO 8855 axe
 y left, z up, yaw and steer positive left, roll positive right side down, pitch positive nose
 down. All SI.
 
-State ``x`` (index map :class:`S`, 39 entries)::
+State ``x`` (index map :class:`S`, 40 entries)::
 
     vx, vy            m/s    CG velocity in the vehicle frame
     yaw_rate          rad/s
@@ -22,6 +22,8 @@ State ``x`` (index map :class:`S`, 39 entries)::
     cornering_stiffness 1/rad the tires' cornering stiffness per unit normal load, as the
                              lateral tire prior uses it (Gauss-Markov about the generic
                              c_alpha, time constant tau_cornering_stiffness)
+    bias_steer        rad    offset of the steering sensor (Gauss-Markov, tau_bias): the
+                             front tires' slips take ``steer - bias_steer``
 
 Input ``u`` (:class:`U`): road-wheel steer angle of the front wheels, drive torque per wheel,
 brake torque magnitude per wheel.
@@ -150,6 +152,7 @@ class S(IntEnum):
     BIAS_ROLL_RATE = 36
     BIAS_PITCH_RATE = 37
     CORNERING_STIFFNESS = 38
+    BIAS_STEER = 39
 
 
 N_STATES = len(S)
@@ -157,7 +160,7 @@ STATE_NAMES: tuple[str, ...] = tuple(s.name.lower() for s in S)
 STATE_UNITS: tuple[str, ...] = (
     ("m/s", "m/s", "rad/s", "m", "m/s", "rad", "rad/s", "rad", "rad/s")
     + ("rad/s",) * 4 + ("m",) * 4 + ("N",) * 4 + ("N/s",) * 4 + ("N",) * 4 + ("N/s",) * 4
-    + ("rad/s", "m/s^2", "m/s^2", "rad/s", "rad/s") + ("1/rad",)
+    + ("rad/s", "m/s^2", "m/s^2", "rad/s", "rad/s") + ("1/rad", "rad")
 )
 
 
@@ -314,18 +317,17 @@ class ModelTuning:
         mu_prior: -, friction the prior assumes for its utilization, until told better.
         prior_fz_min_fraction: -, the prior's normal force is at least this times static.
         drag: kg/m, generic aerodynamic drag c_d (force c_d vx |vx|; 0.5 rho C_d A of a sedan).
-        tau_bias: s, correlation time of the sensor biases (Gauss-Markov, nearly constant).
-            With their small process noise the decay holds a bias near 0: it pulls a learnt
-            gyro offset back (0.008 rad/s to 0.0066 in 150 s), which keeps an hour-long log's
-            biases from drifting with the steering sensor's bias (the filter takes the steer as
-            exact: at 1e5 s the yaw-rate bias of the hour-long benign drive, seed 3, read
-            -0.0038 +- 0.00014 rad/s at the end against a true -0.00027; README). A gyro offset
-            beyond about 0.003 rad/s needs both a wider prior and a long ``tau_bias``:
-            ``FilterTuning.p0["bias_yaw_rate"]`` 0.003 (default 1e-4) with 1e5 s takes
-            +-0.01 rad/s with 0 and 1 events in the ten-minute benign drive (45 and 22
-            with the defaults; 31 and 11 since the tires' relaxation, and 0 and 0 with that
-            tuning), at a cost on clean logs (the project's maneuvers' sideslip median
-            0.061 -> 0.069 deg; 0.097 -> 0.149 before the relaxation) and on hour-long ones.
+        tau_bias: s, correlation time of the sensor biases, the steering sensor's too
+            (Gauss-Markov, nearly constant). With their small process noise the decay holds
+            a bias near 0: it pulls a learnt gyro offset back (0.008 rad/s to 0.0066 in
+            150 s). A gyro offset beyond about 0.003 rad/s needs both a wider prior and a
+            long ``tau_bias``: ``FilterTuning.p0["bias_yaw_rate"]`` 0.003 (default 1e-4)
+            with 1e5 s takes +-0.01 rad/s without an event in the ten-minute benign drive
+            (8 and 10 with the defaults), and over the hour-long one ends with the yaw-rate
+            bias within 0.5 sigma and the steer's offset within 2 % (before the steer's offset
+            was a state it drove the yaw-rate bias to -0.0038 +- 0.00014 rad/s against a true
+            -0.00027), at a cost on the short clean logs (the project's maneuvers' sideslip
+            median 0.060 -> 0.070 deg, the ramp steers' 0.20 -> 0.31-0.34; README).
         lock_omega, lock_width: rad/s, a wheel turning slower than lock_omega (blend width
             lock_width) counts as locked: eq. (7) is switched off, since the brake torque then
             no longer says what the tire transmits.
@@ -448,6 +450,7 @@ _ZS, _ZSD, _TH, _THD, _PH, _PHD = 3, 4, 5, 6, 7, 8
 _OM, _RAD, _FX, _FXD, _FY, _FYD = 9, 13, 17, 21, 25, 29
 _BR, _BAX, _BAY, _BP, _BT = 33, 34, 35, 36, 37
 _CA = 38
+_BD = 39
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
@@ -599,6 +602,7 @@ def f_into(x, u, p, xdot):
     for k in range(_BR, _BT + 1):
         xdot[k] = -x[k] / tau_b
     xdot[_CA] = -(x[_CA] - p[44]) / p[62]
+    xdot[_BD] = -x[_BD] / tau_b
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
@@ -644,6 +648,7 @@ def jacobian_fill(x, u, p, a):
     for k in range(_BR, _BT + 1):
         a[k, k] = -1.0 / p[52]
     a[_CA, _CA] = -1.0 / p[62]
+    a[_BD, _BD] = -1.0 / p[52]
     a[_VY, _VX] = -x[_R]
     a[_VY, _R] = -x[_VX]
     a[_ZS, _ZSD] = 1.0
@@ -784,7 +789,7 @@ def stiffness_evidence(i, x, u, p):
     a0 = p[64]
     if not a0 > 0.0:
         return 1.0
-    c, s, vxw, vyw = wheel_frame_velocity(i, x, slip_steer(u, p), p)
+    c, s, vxw, vyw = wheel_frame_velocity(i, x, tire_steer(x, u, p), p)
     q = vyw / math.sqrt(vxw * vxw + p[43] * p[43]) / a0
     q2 = q * q
     return q2 / (1.0 + q2)
@@ -810,6 +815,13 @@ def slip_steer(u, p):
     if math.isnan(s):
         return u[0]
     return s
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def tire_steer(x, u, p):
+    """The front wheels' angle (rad) in their tire slips: :func:`slip_steer` less the
+    steering sensor's offset, the state ``bias_steer``."""
+    return slip_steer(u, p) - x[_BD]
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
@@ -955,7 +967,7 @@ def measurement_row(k, x, u, p, idx, val):
     # Tire priors.
     lateral = k < 14
     i = (k - 10) % 4
-    c, s, vxw, vyw = wheel_frame_velocity(i, x, slip_steer(u, p) if lateral else u[0], p)
+    c, s, vxw, vyw = wheel_frame_velocity(i, x, tire_steer(x, u, p) if lateral else u[0], p)
     xi = p[6 + i]
     yi = p[10 + i]
     # d(vxw, vyw) / d(vx, vy, r)
@@ -1005,6 +1017,11 @@ def measurement_row(k, x, u, p, idx, val):
         idx[5] = _CA
         val[5] = fz * sech2 * alpha * gamma
         nnz = 6
+        if i < 2:
+            # the angle is tire_steer - bias: d(vxw, vyw)/d bias = (-vyw, vxw)
+            idx[6] = _BD
+            val[6] = slope * (dq_dvyw * vxw - dq_dvxw * vyw)
+            nnz = 7
         coef = mu * tq
     else:
         om = x[_OM + i]
