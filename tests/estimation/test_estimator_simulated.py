@@ -278,9 +278,9 @@ def test_the_steer_sensors_noise_no_longer_pulls_the_stiffness_down(cars, seed):
     """Taken into the front slips at once, the steering sensor's white noise (0.5 mrad) is
     an error in the priors' regressor, which biases the stiffness low: on 90 s benign drives
     it fell to 5.2 and 7.8 /rad (seeds 3, 8; 13.4-13.7 with noise-free steer). Through the
-    tires' relaxation (relaxation_length) it holds at 12.3 and 13.2 (10.3 and 12.2 before
+    tires' relaxation (relaxation_length) it holds at 12.5 and 13.1 (10.3 and 12.2 before
     the steer's offset was a state), and the sideslip's RMSE falls from 0.19 and 0.15 deg to
-    0.076 and 0.060 (0.11 and 0.08)."""
+    0.071 and 0.063 (0.11 and 0.08)."""
     from gripwatch.estimation.ekf import FilterTuning
     from gripwatch.estimation.estimator import EstimatorTuning
     from gripwatch.estimation.process_model import ModelTuning
@@ -336,9 +336,11 @@ def test_a_steering_sensors_offset_is_learnt(cars):
 
 
 def test_an_uncalibrated_gyro_is_learnt_with_its_documented_tuning(cars):
-    """A gyro offset of 0.008 rad/s, beyond the default prior's reach: with the tuning the
-    README names (a wider bias prior, a long tau_bias) it is learnt and kept; with the
-    default 600 s decay the learnt offset fell back to 0.0066 within 150 s."""
+    """A gyro offset of 0.008 rad/s, eight times the default prior's sigma: the default
+    learns it slowly (0.0059 after 150 s: on a straight the wheel speeds' yaw rate carries
+    the rolling radii's left/right difference), the wider prior the README names at once,
+    and keeps it (the offsets do not decay, tau_bias 1e5 s); with the 600 s decay of the
+    former default the learnt offset fell back to 0.0066 within 150 s."""
     from gripwatch.estimation.ekf import FilterTuning
     from gripwatch.estimation.estimator import Estimator, EstimatorTuning
     from gripwatch.estimation.process_model import ModelTuning, S
@@ -347,9 +349,11 @@ def test_an_uncalibrated_gyro_is_learnt_with_its_documented_tuning(cars):
     log = simulation.simulate("benign", mu=0.9, vehicle=truth, seed=3, duration=150.0,
                               noise=False)
     log["yaw_rate"] += 0.008
-    p0 = dict(FilterTuning().p0, bias_yaw_rate=0.003)
 
-    def learnt(tau):
+    default_tau = ModelTuning().tau_bias
+
+    def learnt(prior, tau=default_tau):
+        p0 = dict(FilterTuning().p0, bias_yaw_rate=prior)
         tuning = EstimatorTuning(filter=FilterTuning(p0=p0, model=ModelTuning(tau_bias=tau)))
         est = Estimator(nominal, tuning=tuning, columns=list(log.columns))
         values = []
@@ -359,10 +363,11 @@ def test_an_uncalibrated_gyro_is_learnt_with_its_documented_tuning(cars):
                 values.append(est.x[S.BIAS_YAW_RATE])
         return values
 
-    early, late = learnt(1.0e5)
+    early, late = learnt(0.003)
     assert early == pytest.approx(0.008, abs=0.001)
     assert late == pytest.approx(0.008, abs=0.0008)  # 0.0079 measured
-    assert learnt(ModelTuning().tau_bias)[1] < 0.0072  # 0.0065: the decay
+    assert 0.004 < learnt(FilterTuning().p0["bias_yaw_rate"])[1] < late  # 0.0059
+    assert learnt(0.003, tau=600.0)[1] < 0.0072  # 0.0065: the decay
 
 
 @pytest.fixture(scope="module")
@@ -377,8 +382,8 @@ def test_an_hour_of_gentle_driving_claims_no_low_friction(cars, hour_drive):
     hour-long benign drive is straight after its first ten minutes (the tires use
     0.02-0.04 of their friction), where the slip is its own noise; fitted there, the
     posterior drifted to 0.21 +- 0.13 on this mu 0.8 road, whose upper bound (1.5 sigma, the
-    detector's) fell below 0.4 after 56 min. The slip-noise gate (min_slip_snr) holds it
-    at 0.67-0.72, its sigma widening."""
+    detector's) fell below 0.4 after 56 min (to 0.44 once the steer's offset was a state).
+    The slip-noise gate (min_slip_snr) holds it at 0.67-0.72, its sigma widening."""
     from gripwatch.estimation.estimator import EstimatorTuning
     from gripwatch.estimation.peak_friction import PeakFrictionTuning
 
@@ -392,28 +397,24 @@ def test_an_hour_of_gentle_driving_claims_no_low_friction(cars, hour_drive):
         est = estimate(log, nominal, tuning=tuning).frame
         return min((est[f"mu_{w}"] + 1.5 * est[f"mu_{w}_std"])[late].min() for w in WHEELS)
 
-    assert lowest_upper_bound() > 0.7  # 0.85 measured
+    gated = lowest_upper_bound()
+    assert gated > 0.7  # 0.85 measured
     ungated = EstimatorTuning(peak=PeakFrictionTuning(min_slip_snr=0.0))
-    assert lowest_upper_bound(ungated) < 0.4  # 0.39: the drift the gate stops
+    assert lowest_upper_bound(ungated) < gated - 0.25  # 0.44: the drift the gate stops
 
 
-def test_the_uncalibrated_gyro_tuning_keeps_an_hours_yaw_bias(cars, hour_drive):
-    """The documented tuning for uncalibrated gyros (a wide yaw-rate bias prior, biases
-    kept from decaying) over an hour: with the steering sensor's offset a state, the yaw
-    rate bias ends within 2 sigma and 0.0005 rad/s of the truth (without that state it read
-    -0.0038 +- 0.00014 against -0.00027: the steer's offset, taken as exact, drove it), and
-    the steer's offset is learnt."""
-    from gripwatch.estimation.ekf import FilterTuning
-    from gripwatch.estimation.estimator import EstimatorTuning
-    from gripwatch.estimation.process_model import ModelTuning
-
+def test_an_hours_sensor_offsets_are_kept(cars, hour_drive):
+    """Over an hour the yaw-rate gyro's offset ends within 2 sigma and 0.0005 rad/s of the
+    truth and the steering sensor's is learnt. Before the steer's offset was a state the
+    filter took the steer as exact and it drove the gyro's offset (a steer 0.3 mrad off at
+    30 m/s is 0.003 rad/s of yaw rate): with the offsets kept from decaying the gyro's read
+    -0.0038 +- 0.00014 against -0.00027; the 600 s decay, the default then, held it at
+    -0.00005 +- 0.00002 (13 sigma)."""
     nominal, _ = cars
     log = hour_drive
     true_gyro = float(np.median(log["yaw_rate"] - log["true_yaw_rate"]))
     true_steer = float(np.median(log["steer"] - log["true_steer"]))
-    tuning = EstimatorTuning(filter=FilterTuning(p0=dict(FilterTuning().p0, bias_yaw_rate=0.003),
-                                                 model=ModelTuning(tau_bias=1e5)))
-    biases = estimate(log, nominal, tuning=tuning).info["sensor_biases"]
+    biases = estimate(log, nominal).info["sensor_biases"]
     value, sigma = biases["bias_yaw_rate"]
     assert abs(value - true_gyro) < min(2.0 * sigma, 0.0005), (value, sigma, true_gyro)
     assert biases["bias_steer"][0] == pytest.approx(true_steer, abs=2e-4)

@@ -873,7 +873,13 @@ class FilterTuning:
     sensor's, and above the simulator's 0.02), since a too-confident bias prior then drifts
     ``vy`` in a long slide; the longitudinal one stays 0.01, as an offset there is one number
     with the road force (a grade) that the longitudinal balance learns. The cornering
-    stiffness starts at the generic 14 /rad with a sigma of 4 (real tires: 12-25).
+    stiffness starts at the generic 14 /rad with a sigma of 4 (real tires: 12-25). The
+    yaw-rate gyro's offset prior is 1e-3 rad/s (0.06 deg/s; 1e-4 until the steer's offset
+    became a state, ``bias_steer``, 2 mrad): with the offsets not decaying (``tau_bias``) it
+    takes an uncalibrated gyro's +-0.01 rad/s without a false event in the ten-minute benign
+    drive (8 and 10 with 1e-4 and the 600 s decay), at 0.007 deg on the project's sideslip
+    median (0.060 -> 0.067, the ramp steers 0.18-0.25 -> 0.23-0.25); 3e-3 costs the ramp steers
+    0.31-0.34 deg. Beyond about +-0.01 rad/s a wider prior is needed (+-0.02: 18 and 37 events).
     """
 
     model: ModelTuning = field(default_factory=ModelTuning)
@@ -895,7 +901,7 @@ class FilterTuning:
         "heave": 0.01, "heave_rate": 0.05, "pitch": 0.01, "pitch_rate": 0.05,
         "roll": 0.01, "roll_rate": 0.05, "omega": 1.0, "radius": 0.005,
         "fx": 500.0, "fx_rate": 2000.0, "fy": 500.0, "fy_rate": 2000.0,
-        "bias_yaw_rate": 1e-4, "bias_ax": 0.01, "bias_ay": 0.03, "bias_roll_rate": 1e-4,
+        "bias_yaw_rate": 1e-3, "bias_ax": 0.01, "bias_ay": 0.03, "bias_roll_rate": 1e-4,
         "bias_pitch_rate": 1e-4, "cornering_stiffness": 4.0, "bias_steer": 0.002,
     })
     var_max: dict = field(default_factory=lambda: {

@@ -318,16 +318,15 @@ class ModelTuning:
         prior_fz_min_fraction: -, the prior's normal force is at least this times static.
         drag: kg/m, generic aerodynamic drag c_d (force c_d vx |vx|; 0.5 rho C_d A of a sedan).
         tau_bias: s, correlation time of the sensor biases, the steering sensor's too
-            (Gauss-Markov, nearly constant). With their small process noise the decay holds
-            a bias near 0: it pulls a learnt gyro offset back (0.008 rad/s to 0.0066 in
-            150 s). A gyro offset beyond about 0.003 rad/s needs both a wider prior and a
-            long ``tau_bias``: ``FilterTuning.p0["bias_yaw_rate"]`` 0.003 (default 1e-4)
-            with 1e5 s takes +-0.01 rad/s without an event in the ten-minute benign drive
-            (8 and 10 with the defaults), and over the hour-long one ends with the yaw-rate
-            bias within 0.5 sigma and the steer's offset within 2 % (before the steer's offset
-            was a state it drove the yaw-rate bias to -0.0038 +- 0.00014 rad/s against a true
-            -0.00027), at a cost on the short clean logs (the project's maneuvers' sideslip
-            median 0.060 -> 0.070 deg, the ramp steers' 0.20 -> 0.31-0.34; README).
+            (Gauss-Markov): 1e5 s, constant over a drive, as a sensor's offset is. Before
+            the steer's offset was a state a 600 s decay held the biases near 0, since the
+            filter took the steer as exact and over an hour the undecayed yaw-rate bias
+            followed the steer's offset (the hour-long benign drive, seed 3: -0.0038 +-
+            0.00014 rad/s against a true -0.00027); the decay also pulled a learnt gyro
+            offset back (0.008 rad/s to 0.0066 in 150 s), and an uncalibrated gyro's 0.01
+            rad/s raised 8 and 10 (-0.01) false events in the ten-minute benign drive. Now
+            that hour ends with the gyro's offset at -0.00030 +- 0.00025 and the steer's at
+            0.00062 (true 0.00061), and +-0.01 rad/s raise none.
         lock_omega, lock_width: rad/s, a wheel turning slower than lock_omega (blend width
             lock_width) counts as locked: eq. (7) is switched off, since the brake torque then
             no longer says what the tire transmits.
@@ -350,7 +349,7 @@ class ModelTuning:
     mu_prior: float = 0.8
     prior_fz_min_fraction: float = 0.05
     drag: float = 0.4
-    tau_bias: float = 600.0
+    tau_bias: float = 1.0e5
     tau_cornering_stiffness: float = 600.0
     stiffness_slip: float = 0.003
     relaxation_length: float = 0.5
