@@ -304,10 +304,9 @@ def test_the_steer_sensors_noise_no_longer_pulls_the_stiffness_down(cars, seed):
 
 def test_a_steering_sensors_offset_is_learnt(cars):
     """A steer 2 mrad off (0.03 deg at the road wheel, half a degree at the steering
-    wheel) on a clean benign drive: the bias_steer state learns it (0.0017 after 150 s, the
-    600 s decay pulling), and the sideslip stays within 0.05 deg; with the state held at 0
-    (its prior sigma 1e-9) the stiffness falls to its floor and the sideslip is 0.25 deg
-    off."""
+    wheel) on a clean benign drive: the bias_steer state learns it (0.0020 after 150 s),
+    and the sideslip stays within 0.05 deg; with the state held at 0 (its prior sigma 1e-9)
+    the stiffness falls to its floor and the sideslip is 0.27 deg off."""
     from gripwatch.estimation.ekf import FilterTuning
     from gripwatch.estimation.estimator import Estimator, EstimatorTuning
     from gripwatch.estimation.process_model import S
@@ -328,17 +327,16 @@ def test_a_steering_sensors_offset_is_learnt(cars):
         return est.x[S.BIAS_STEER], rms, min(r["cornering_stiffness"] for r in rows)
 
     bias, beta, _ = run(FilterTuning().p0["bias_steer"])
-    assert bias == pytest.approx(0.002, abs=0.0005)
+    assert bias == pytest.approx(0.002, abs=0.0003)
     held, beta_held, low_held = run(1e-9)
     assert abs(held) < 1e-4  # its process noise only
-    assert beta < 0.06 and beta_held > 4.0 * beta  # 0.044 and 0.25 deg measured
+    assert beta < 0.06 and beta_held > 4.0 * beta  # 0.043 and 0.27 deg measured
     assert low_held < 5.0  # the stiffness at its floor of 4 /rad
 
 
 def test_an_uncalibrated_gyro_is_learnt_with_its_documented_tuning(cars):
     """A gyro offset of 0.008 rad/s, eight times the default prior's sigma: the default
-    learns it slowly (0.0059 after 150 s: on a straight the wheel speeds' yaw rate carries
-    the rolling radii's left/right difference), the wider prior the README names at once,
+    learns it slowly (0.0059 after 150 s), the wider prior the README names within 10 s,
     and keeps it (the offsets do not decay, tau_bias 1e5 s); with the 600 s decay of the
     former default the learnt offset fell back to 0.0066 within 150 s."""
     from gripwatch.estimation.ekf import FilterTuning

@@ -879,7 +879,7 @@ class FilterTuning:
     takes an uncalibrated gyro's +-0.01 rad/s without a false event in the ten-minute benign
     drive (8 and 10 with 1e-4 and the 600 s decay), at 0.007 deg on the project's sideslip
     median (0.060 -> 0.067, the ramp steers 0.18-0.25 -> 0.23-0.25); 3e-3 costs the ramp steers
-    0.31-0.34 deg. Beyond about +-0.01 rad/s a wider prior is needed (+-0.02: 18 and 37 events).
+    0.31-0.34 deg. +-0.02 rad/s raise 18 and 37 events, and 3e-3 does not help (36 and 25).
     """
 
     model: ModelTuning = field(default_factory=ModelTuning)

@@ -438,7 +438,7 @@ def run_kernel(
         for m in range(N_MEAS):
             status_counts[m, status[m]] += 1
         steer = uk[0]
-        slip_steer = pm.tire_steer(x, uk, p)  # relaxed, less the sensor's offset
+        tire_steer = pm.tire_steer(x, uk, p)  # relaxed, less the sensor's offset
         # the vehicle's mass from the longitudinal balance (eq. 7 per wheel against m a_x)
         if cfg[C_MASS] > 0.0:
             for i in range(4):
@@ -508,7 +508,7 @@ def run_kernel(
                     a = dt / radius_free[1, i]
                     radius_free[0, i] += a * (vxw / om_meas - radius_free[0, i])
             sx, sy, vsx, vsy, vxw = _wheel_slip(
-                i, x, cov, slip_steer, p, z[k, Z_OMEGA + i], r_diag[Z_OMEGA + i],
+                i, x, cov, tire_steer, p, z[k, Z_OMEGA + i], r_diag[Z_OMEGA + i],
                 radius_free[0, i], cfg[C_RADIUS_STD] ** 2)
             wheel_slip[0, i] = sx
             wheel_slip[1, i] = sy
