@@ -336,6 +336,8 @@ def test_a_restart_after_a_gap_keeps_what_belongs_to_the_car_and_streams_the_sam
     streaming estimator does exactly what the batch does."""
     import warnings
 
+    from gripwatch.estimation.ekf import FilterTuning
+    from gripwatch.estimation.process_model import S
     from gripwatch.simulation import perturbed_vehicle, simulate
 
     nominal = load_vehicle()
@@ -355,9 +357,18 @@ def test_a_restart_after_a_gap_keeps_what_belongs_to_the_car_and_streams_the_sam
     # the motion restarts from the sample: speed from the log, sideslip from zero
     assert est["vx"].iloc[k] == pytest.approx(log["speed"].iloc[k], abs=0.3)
     stream = Estimator(nominal, columns=list(log.columns))
+    rows, steer_offset = [], []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        rows = [stream.step(r) for r in log.to_dict("records")]
+        for r in log.to_dict("records"):
+            rows.append(stream.step(r))
+            if len(rows) in (k, k + 1):  # the samples before and after the gap
+                steer_offset.append((stream.x[S.BIAS_STEER],
+                                     stream.cov[S.BIAS_STEER, S.BIAS_STEER]))
+    # the steering sensor's offset is the car's too: kept with its variance, not its prior
+    (b0, v0), (b1, v1) = steer_offset
+    assert v0 < 0.8 * FilterTuning().p0["bias_steer"] ** 2
+    assert v1 == pytest.approx(v0, rel=1e-3) and b1 == pytest.approx(b0, abs=1e-3 * v0**0.5)
     for col in ("vx", "vy", "fy_fl", "fz_rr", "mu_fl", "radius_fl"):
         np.testing.assert_allclose([r[col] for r in rows], est[col].to_numpy(), rtol=1e-9,
                                    atol=1e-9, err_msg=col)
@@ -505,9 +516,11 @@ def test_a_log_too_short_to_settle_says_so(ramp):
 
 
 def test_the_slip_steer_follows_the_tires_first_order_relaxation():
-    """A step of the steer at 20 m/s reaches the front tires' slip as
-    1 - exp(-v t / sigma) (Pacejka 2012, sec. 7.2.1), sigma the relaxation length; with the
-    relaxation off it is the input at once (NaN: the prior takes u itself)."""
+    """sigma ds/dt + v s = v u (Pacejka 2012, sec. 7.2.1), the steer u linear between its
+    samples: a steer going from 0 to 0.01 rad between t = 0.09 and 0.10 s at 20 m/s reaches
+    the front tires' slip as the exact response of a first-order lag tau = sigma / v to that
+    ramp, then to a constant (the closed forms below, not the kernel's recursion); with the
+    relaxation off the slot stays NaN (the prior takes the input itself)."""
     from gripwatch.estimation.ekf import FilterTuning
     from gripwatch.estimation.estimator import Estimator, EstimatorTuning
     from gripwatch.estimation.process_model import ModelTuning, P, S
@@ -515,29 +528,25 @@ def test_the_slip_steer_follows_the_tires_first_order_relaxation():
     vehicle = load_vehicle()
     sigma = ModelTuning().relaxation_length
     assert sigma == 0.5
+    dt, step = 0.01, 0.01
     for length in (sigma, 0.0):
         tuning = EstimatorTuning(filter=FilterTuning(model=ModelTuning(relaxation_length=length)))
         est = Estimator(vehicle, tuning=tuning, columns=["t", "speed", "steer"])
-        seen = []
+        seen, speeds = [], []
         for k in range(40):
-            steer = 0.0 if k < 10 else 0.01
-            est.step({"t": 0.01 * k, "speed": 20.0, "steer": steer})
-            seen.append((est.p[P.SLIP_STEER], est.x[S.VX]))
-        if length > 0.0:
-            # the filter's vx (its prediction, within 1e-3 of the update's) is the relaxation's
-            # speed: integrate with it
-            expected, value = [], 0.0
-            for k, (_, vx) in enumerate(seen):
-                steer = 0.0 if k < 10 else 0.01
-                value = steer if k == 0 else value + (1 - math.exp(-vx * 0.01 / sigma)) * (
-                    steer - value)
-                expected.append(value)
-            np.testing.assert_allclose([s for s, _ in seen], expected, rtol=1e-3)
-            assert seen[10][0] == pytest.approx(0.01 * (1 - math.exp(-20 * 0.01 / sigma)),
-                                                rel=0.02)  # one interval after the step
-            assert 0.0099 < seen[-1][0] < 0.01
-        else:
-            assert all(math.isnan(s) for s, _ in seen)
+            est.step({"t": dt * k, "speed": 20.0, "steer": 0.0 if k < 10 else step})
+            seen.append(est.p[P.SLIP_STEER])
+            speeds.append(est.x[S.VX])
+        if length == 0.0:
+            assert all(math.isnan(v) for v in seen)
+            continue
+        tau = sigma / np.mean(speeds)  # the filter's vx: 20 m/s within 1e-3
+        assert np.allclose(speeds, 20.0, rtol=1e-3)
+        ramp_end = step * (1.0 - tau / dt * (1.0 - math.exp(-dt / tau)))  # at t = 0.10 s
+        expected = [0.0] * 10 + [step - (step - ramp_end) * math.exp(-(k - 10) * dt / tau)
+                                 for k in range(10, 40)]
+        np.testing.assert_allclose(seen, expected, rtol=2e-3, atol=1e-9)
+        assert 0.0 < seen[10] < 0.5 * step  # the tire has not followed the step yet
 
 
 def test_the_sensor_biases_reported_are_those_of_the_sensors_used(ramp):

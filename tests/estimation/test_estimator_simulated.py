@@ -267,10 +267,10 @@ def test_straight_driving_does_not_teach_the_cornering_stiffness(cars, seed):
                                                                    - true_beta) ** 2))
 
     low, beta = run(ModelTuning().stiffness_slip)
-    assert low > 8.0  # 8.7-9.4 measured
-    assert np.degrees(beta) < 0.2  # 0.11-0.14
+    assert low > 10.0  # 12.9-13.4 measured (8.7-9.4 before the steer's relaxation and offset)
+    assert np.degrees(beta) < 0.1  # 0.056-0.063 (0.11-0.14)
     low_before, beta_before = run(0.0)
-    assert low_before < 5.0 and beta_before > 1.8 * beta  # 4.0, 0.28-0.31 deg
+    assert low_before < 7.0 and beta_before > 2.5 * beta  # 5.5-5.9, 0.17-0.20 deg
 
 
 @pytest.mark.parametrize("seed", [3, 8])
@@ -303,7 +303,7 @@ def test_the_steer_sensors_noise_no_longer_pulls_the_stiffness_down(cars, seed):
 
 
 def test_a_steering_sensors_offset_is_learnt(cars):
-    """A steer 2 mrad off (0.03 deg at the road wheel, half a degree at the steering
+    """A steer 2 mrad off (0.11 deg at the road wheel, about 1.8 deg at the steering
     wheel) on a clean benign drive: the bias_steer state learns it (0.0020 after 150 s),
     and the sideslip stays within 0.05 deg; with the state held at 0 (its prior sigma 1e-9)
     the stiffness falls to its floor and the sideslip is 0.27 deg off."""
@@ -375,6 +375,7 @@ def hour_drive(cars):
     return simulation.simulate("benign", mu=0.8, vehicle=truth, seed=3, duration=3600.0)
 
 
+@pytest.mark.slow
 def test_an_hour_of_gentle_driving_claims_no_low_friction(cars, hour_drive):
     """Issue 3: the peak friction never reads confidently low in gentle driving. The
     hour-long benign drive is straight after its first ten minutes (the tires use
@@ -401,6 +402,7 @@ def test_an_hour_of_gentle_driving_claims_no_low_friction(cars, hour_drive):
     assert lowest_upper_bound(ungated) < gated - 0.25  # 0.44: the drift the gate stops
 
 
+@pytest.mark.slow
 def test_an_hours_sensor_offsets_are_kept(cars, hour_drive):
     """Over an hour the yaw-rate gyro's offset ends within 2 sigma and 0.0005 rad/s of the
     truth and the steering sensor's is learnt. Before the steer's offset was a state the

@@ -194,6 +194,28 @@ def test_the_relative_slip_error_steps_in_time_also_where_the_update_is_gated(rn
                                atol=1e-15)
 
 
+def test_a_slip_within_its_noise_is_no_evidence(rng):
+    """A slip within its one-sigma noise (min_slip_snr) makes no update: the posterior only
+    diffuses over the elapsed time, exactly as where the wheel carries no load; a slip
+    beyond its noise is taken."""
+    def wheel():
+        w = Wheel()
+        for s in np.linspace(0.0, 0.08, 50):  # a tire that saturates on mu 0.8
+            w.feed(tire(0.8, s) + rng.normal(0, 0.005), 0.0, s)
+        return w
+
+    def update(w, fz, sx, sy):
+        return pf.peak_friction_update(w.state, 0, w.p, w.mus, 0.5, 120.0, 0.0, fz, 2500.0,
+                                       2500.0, sx, sy, 1e-6, 1e-6, w.last, w.scratch)
+
+    quiet, unloaded = wheel(), wheel()
+    unloaded.state[:] = quiet.state
+    assert not update(quiet, 4000.0, 0.002, 0.002)  # 0.002^2 / 1.7e-5 + ... < 1
+    assert not update(unloaded, 0.0, 0.002, 0.002)  # no load: the diffusion only
+    np.testing.assert_array_equal(quiet.state, unloaded.state)
+    assert update(quiet, 4000.0, 0.01, 0.0)
+
+
 def test_friction_in_use_above_the_estimate_lifts_it_at_once(rng):
     w = Wheel()
     for s in np.linspace(0.0, 0.05, 250):

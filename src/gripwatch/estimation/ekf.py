@@ -194,7 +194,7 @@ def _sparse_row_combination(a, src, dst, i, diag, dt, iwork):
     """dst[i] = (1 + dt a[i, i]) src[i] + dt sum_{j in pattern(i)} a[i, j] src[j].
 
     The non-zeros are taken four at a time so that each pass over the row does four
-    multiply-adds per load and store of dst (the rows are short: N = 39).
+    multiply-adds per load and store of dst (the rows are short: N = 40).
     """
     n = src.shape[1]
     d = 1.0 + a[i, diag] * dt
@@ -874,12 +874,10 @@ class FilterTuning:
     ``vy`` in a long slide; the longitudinal one stays 0.01, as an offset there is one number
     with the road force (a grade) that the longitudinal balance learns. The cornering
     stiffness starts at the generic 14 /rad with a sigma of 4 (real tires: 12-25). The
-    yaw-rate gyro's offset prior is 1e-3 rad/s (0.06 deg/s; 1e-4 until the steer's offset
-    became a state, ``bias_steer``, 2 mrad): with the offsets not decaying (``tau_bias``) it
-    takes an uncalibrated gyro's +-0.01 rad/s without a false event in the ten-minute benign
-    drive (8 and 10 with 1e-4 and the 600 s decay), at 0.007 deg on the project's sideslip
-    median (0.060 -> 0.067, the ramp steers 0.18-0.25 -> 0.23-0.25); 3e-3 costs the ramp steers
-    0.31-0.34 deg. +-0.02 rad/s raise 18 and 37 events, and 3e-3 does not help (36 and 25).
+    yaw-rate gyro's offset prior is 1e-3 rad/s (1e-4 until the steer's offset became a state,
+    ``bias_steer``, 2 mrad): with the offsets not decaying (``tau_bias``) it takes an
+    uncalibrated gyro's +-0.01 rad/s without a false event in the ten-minute benign drive,
+    at a small price on the short maneuvers' sideslip (README, "Using it").
     """
 
     model: ModelTuning = field(default_factory=ModelTuning)

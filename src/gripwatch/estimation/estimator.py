@@ -278,6 +278,12 @@ def _wheel_slip(i, x, cov, steer, p, omega_meas, omega_var, rad, rad_var):
               + (rad * om) ** 2 / v2 * cov[S.VX, S.VX]) / v2
     var_sy = (cov[S.VY, S.VY] + xi * xi * cov[S.YAW_RATE, S.YAW_RATE]
               + 2.0 * xi * cov[S.VY, S.YAW_RATE]) / v2
+    if i < 2:
+        # a front wheel's angle is the steer less bias_steer: d s_y / d bias = v_x / |v_x|
+        db = vxw / math.sqrt(v2)
+        var_sy += db * (db * cov[S.BIAS_STEER, S.BIAS_STEER]
+                        + 2.0 * (cov[S.VY, S.BIAS_STEER] + xi * cov[S.YAW_RATE, S.BIAS_STEER])
+                        / math.sqrt(v2))
     return sx, sy, max(var_sx, 0.0), max(var_sy, 0.0), vxw
 
 
@@ -422,13 +428,17 @@ def run_kernel(
             clock[K_STARTED] = 1.0
         clock[K_T_PREV] = tk
         p[P.UPDATE_INTERVAL] = dt if dt > 0.0 else _PRIOR_REFERENCE_INTERVAL
-        # the steer as the front tires' slip sees it, through their relaxation (pm.slip_steer)
+        # the steer as the front tires' slip sees it, through their relaxation (pm.slip_steer):
+        # sigma ds/dt + |v_x| s = |v_x| u solved exactly over the interval for the steer
+        # interpolated linearly between its samples (first-order hold), time constant
+        # tau = sigma / |v_x|, |v_x| at least P.SLIP_SPEED; a = exp(-dt / tau)
         relax = p[P.RELAXATION_LENGTH]
         if relax > 0.0:
-            if dt > 0.0 and not math.isnan(p[P.SLIP_STEER]):
-                speed = max(abs(x[S.VX]), p[P.SLIP_SPEED])
-                p[P.SLIP_STEER] += (1.0 - math.exp(-speed * dt / relax)) * (
-                    uk[0] - p[P.SLIP_STEER])
+            if dt > 0.0 and not math.isnan(p[P.SLIP_STEER]):  # NaN: not started (defensive)
+                tau = relax / max(abs(x[S.VX]), p[P.SLIP_SPEED])
+                a = math.exp(-dt / tau)
+                p[P.SLIP_STEER] = (uk[0] - a * (u_prev[0] - p[P.SLIP_STEER])
+                                   - (uk[0] - u_prev[0]) * (tau / dt) * (1.0 - a))
             else:
                 p[P.SLIP_STEER] = uk[0]
         nis, n_used = ekf.update(x, cov, z[k], z_valid, uk, p, r_diag, gate, var_bounds,

@@ -150,8 +150,15 @@ Identifiability
     the force stays put, a curve that has bent: over the hour-long benign drive's 50 min
     straight (tires at 0.02-0.04 of their friction) every wheel's posterior drifted from
     0.72 to 0.21 +- 0.13 on a road of 0.8, and the detector called the road slippery. With
-    the gate it holds at 0.67-0.72 while its sigma widens to 0.31 (the memory fading); no
-    other run moved by more than the last digit (thresholds of 0.25-1 alike).
+    the gate it holds at 0.67-0.72 while its sigma widens to 0.31 (the memory fading). It
+    also stops each bin's stiffness learning from such points. Its price: the mu 0.3
+    braking's rear left, on the low-friction threshold (upper bound 0.400), is no longer
+    called slippery (README); the other runs moved by the last digit (thresholds of 0.25-1
+    alike). A gate on the slip itself selects the points whose noise is large: fed 30 min
+    of white slip noise of 0.0015 (under the floors) at a steady force of 0.03, it let a
+    few through and the median fell from 0.81 to 0.31, wide (0.35; ungated: 0.78). Taking
+    the noise's share off the slip's magnitude instead (a positive-part shrink) raised 39
+    false friction warnings in the benign drive: not taken.
 
 Departures: the paper has no peak-friction estimator; the brush model is the isotropic
 friction, anisotropic stiffness form with the force magnitude only (its direction is not

@@ -22,8 +22,12 @@ State ``x`` (index map :class:`S`, 40 entries)::
     cornering_stiffness 1/rad the tires' cornering stiffness per unit normal load, as the
                              lateral tire prior uses it (Gauss-Markov about the generic
                              c_alpha, time constant tau_cornering_stiffness)
-    bias_steer        rad    offset of the steering sensor (Gauss-Markov, tau_bias): the
-                             front tires' slips take ``steer - bias_steer``
+    bias_steer        rad    offset of the steer as the front slips see it, measured minus
+                             true (Gauss-Markov, tau_bias): the steering sensor's zero, and
+                             on a real car also any front/rear difference of the tires'
+                             lateral offsets (ply steer, conicity, a thrust angle); the front
+                             tires' lateral slips take ``steer - bias_steer``; the force
+                             rotations (eq. 1-2, 5-6 and the ax, ay rows) the raw steer
 
 Input ``u`` (:class:`U`): road-wheel steer angle of the front wheels, drive torque per wheel,
 brake torque magnitude per wheel.
@@ -305,7 +309,8 @@ class ModelTuning:
             tires' slip takes the steer through the first-order lag
             ``sigma dalpha'/dt + |v_x| alpha' = |v_x| alpha`` (Pacejka 2012, sec. 7.2.1), so
             that their tire priors and slips see the steer as a tire does
-            (:func:`slip_steer`); <= 0: at once.
+            (:func:`slip_steer`); |v_x| is taken at least ``slip_speed``, so that at rest the
+            steer still relaxes (in sigma / slip_speed, 0.5 s); <= 0: at once.
         stiffness_slip: rad, a lateral prior informs the cornering stiffness with the weight
             (alpha / stiffness_slip)^2 / (1 + (alpha / stiffness_slip)^2) of its evidence
             (:func:`stiffness_evidence`); <= 0: fully at any slip.
@@ -318,15 +323,9 @@ class ModelTuning:
         prior_fz_min_fraction: -, the prior's normal force is at least this times static.
         drag: kg/m, generic aerodynamic drag c_d (force c_d vx |vx|; 0.5 rho C_d A of a sedan).
         tau_bias: s, correlation time of the sensor biases, the steering sensor's too
-            (Gauss-Markov): 1e5 s, constant over a drive, as a sensor's offset is. Before
-            the steer's offset was a state a 600 s decay held the biases near 0, since the
-            filter took the steer as exact and over an hour the undecayed yaw-rate bias
-            followed the steer's offset (the hour-long benign drive, seed 3: -0.0038 +-
-            0.00014 rad/s against a true -0.00027); the decay also pulled a learnt gyro
-            offset back (0.008 rad/s to 0.0066 in 150 s), and an uncalibrated gyro's 0.01
-            rad/s raised 8 and 10 (-0.01) false events in the ten-minute benign drive. Now
-            that hour ends with the gyro's offset at -0.00030 +- 0.00025 and the steer's at
-            0.00062 (true 0.00061), and +-0.01 rad/s raise none.
+            (Gauss-Markov): 1e5 s, constant over a drive, as a sensor's offset is. It was
+            600 s while the filter took the steer as exact, when an undecayed yaw-rate bias
+            followed the steer's offset over an hour (README, "Using it").
         lock_omega, lock_width: rad/s, a wheel turning slower than lock_omega (blend width
             lock_width) counts as locked: eq. (7) is switched off, since the brake torque then
             no longer says what the tire transmits.
@@ -770,7 +769,8 @@ def stiffness_evidence(i, x, u, p):
     """Share (0-1) of wheel i's lateral prior's evidence that may move the cornering stiffness.
 
     Near zero slip the slip the filter sees is mostly its inputs' error (the steering angle,
-    which it takes as exact, and the gyro, each with a noise and a bias) and a tire's force
+    taken as exact when this was measured, and the gyro, each with a noise and a bias; the
+    steer's noise now passes the relaxation and its offset is a state) and a tire's force
     there is not C alpha (ply steer, conicity): taken as evidence of C, a straight 30 s at
     108 km/h drove the stiffness from 14 to its floor of 4 /rad (the truth's is about 17),
     and with it every slip angle of the next curves. The evidence counts with the weight
@@ -806,7 +806,8 @@ def slip_steer(u, p):
     white noise (0.5 mrad on the simulator's logs) entered every front prior's slip as an
     error in the regressor, which pulled the cornering stiffness down as errors in
     variables do: on three 90 s benign drives it fell from 14 to 5.2-8.0 /rad (13.4-13.7
-    with a noise- and bias-free steer); relaxed, it holds at 10.3-12.2. Only the steer is
+    with a noise- and bias-free steer); relaxed, it held at 10.3-12.2 (README). Only the
+    steer is
     relaxed: the slip's other terms, (v_y + x_i r) / v_x, come from the filter's states,
     which are smooth already.
     """
@@ -1017,7 +1018,7 @@ def measurement_row(k, x, u, p, idx, val):
         val[5] = fz * sech2 * alpha * gamma
         nnz = 6
         if i < 2:
-            # the angle is tire_steer - bias: d(vxw, vyw)/d bias = (-vyw, vxw)
+            # the angle is slip_steer - bias: d(vxw, vyw)/d bias = (-vyw, vxw)
             idx[6] = _BD
             val[6] = slope * (dq_dvyw * vxw - dq_dvxw * vyw)
             nnz = 7
