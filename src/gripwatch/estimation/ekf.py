@@ -1005,7 +1005,8 @@ def run_filter(x0, P0, t, u_seq, z_seq, z_valid, p, q, r_diag, gate, var_bounds,
     Returns:
         (xs (T, N), variances (T, N), nis (T,), n_used (T,), status (T, N_MEAS)): the posterior
         state and the diagonal of P after each sample's update. Steps longer than 0.01 s are
-        split into equal sub-steps.
+        split into equal sub-steps. The steer is taken as logged: the tires' relaxation of it
+        (``P.SLIP_STEER``, left NaN here) is the estimator kernel's (estimator.run_kernel).
     """
     n_t = t.shape[0]
     n = x0.shape[0]

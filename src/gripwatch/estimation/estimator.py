@@ -448,7 +448,10 @@ def run_kernel(
         for m in range(N_MEAS):
             status_counts[m, status[m]] += 1
         steer = uk[0]
-        tire_steer = pm.tire_steer(x, uk, p)  # relaxed, less the sensor's offset
+        # relaxed, less the steer's offset: the slips' lateral part needs it; their longitudinal
+        # part takes it too: the angle's difference d moves s_x by about (v_y / v_x) d, second
+        # order in the small angles (the free-rolling radius below is learnt with the raw steer)
+        tire_steer = pm.tire_steer(x, uk, p)
         # the vehicle's mass from the longitudinal balance (eq. 7 per wheel against m a_x)
         if cfg[C_MASS] > 0.0:
             for i in range(4):
