@@ -72,6 +72,25 @@ def test_gentle_driving_is_never_a_confident_wrong_mu(run, mu):
         assert (err <= 2 * est[f"mu_{w}_std"]).all()
 
 
+def test_a_drive_from_rest_reads_its_slips_and_no_wrong_friction(run):
+    """A log that starts at rest: until a wheel has rolled free, its slip takes the effective
+    rolling radius of the vehicle file, not the filter's loaded-radius state (which read the
+    pulling-away front wheels' slip 0.036 low, and a dry road then as 1.12 +- 0.09, outside
+    its band 42 % of the time)."""
+    log, est, _ = run("start-stop", 0.8)
+    t = log["t"].to_numpy()
+    first_launch = (t < 12.0) & (log["true_vx"].to_numpy() > 5.0)
+    assert first_launch.sum() > 100
+    for w in WHEELS:
+        err = (est[f"slip_x_{w}"] - log[f"true_kappa_{w}"]).to_numpy()[first_launch]
+        assert abs(np.median(err)) < 0.005, (w, np.median(err))
+        assert np.abs(err).max() < 0.02, w
+        band = np.abs(est[f"mu_{w}"] - log[f"true_mu_{w}"]) <= 2 * est[f"mu_{w}_std"]
+        assert band.all(), (w, band.mean())
+        # never a confident low friction: the detector's bound stays above its threshold
+        assert (est[f"mu_{w}"] + 1.5 * est[f"mu_{w}_std"]).min() > 0.6, w
+
+
 def test_state_force_and_load_errors(run, cars):
     """Issue 3's targets where they hold on this run (measured: vx 0.014 m/s, sideslip
     0.18 deg, roll 0.12, pitch 0.02, Fx 0.6-3.1 %, Fy 2.1 / 2.5 %); the normal forces and the

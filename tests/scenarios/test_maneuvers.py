@@ -32,6 +32,22 @@ def test_every_maneuver_runs_and_logs_finite_values(name, vehicle):
     assert (frame[[f"true_fz_{w}" for w in WHEEL_NAMES]].to_numpy() >= 0).all()
 
 
+def test_start_stop_pulls_away_from_rest_and_stops(vehicle):
+    frame = simulate("start-stop", mu=0.8, vehicle=vehicle, noise=False)
+    vx = frame["true_vx"].to_numpy()
+    t = frame["t"].to_numpy()
+    assert abs(vx[0]) < 1e-6 and abs(vx[-1]) < 0.05  # a log that begins and ends at rest
+    assert vx.max() == pytest.approx(50 / 3.6, abs=0.3)
+    # two pull-aways: the speed leaves rest twice
+    moving = vx > 1.0
+    assert np.count_nonzero(np.diff(moving.astype(int)) == 1) == 2
+    # town driving: at most 2.5 m/s^2 of braking and 2 of acceleration (with the speed
+    # controller's overshoot), a gentle curve
+    ax = np.gradient(vx, t)
+    assert -2.8 < ax.min() < -2.2 and 1.8 < ax.max() < 2.3
+    assert np.abs(frame["true_ay"]).max() < 2.0
+
+
 def test_road_friction_layouts():
     road = Road.split_mu(mu_left=0.9, mu_right=0.2).pack()
     assert road_mu(10.0, 0.5, road) == 0.9 and road_mu(10.0, -0.5, road) == 0.2

@@ -101,8 +101,9 @@ N_MISC = 8
 # loop configuration vector
 (C_MAX_DT, C_FEEDBACK, C_RLS_TAU, C_RLS_P0, C_RLS_PMAX, C_TRANSFER_STD, C_STATIC_STD,
  C_FREE_ROLL, C_RADIUS_TAU, C_RADIUS_STD, C_FORCE_LAG, C_LOAD_SPLIT, C_MASS, C_FZ_FLOOR,
- C_PITCH_DYN, C_SPLIT_KY_PEAK, C_SPLIT_STD, C_ATTITUDE_STD) = range(18)
-N_CFG = 18
+ C_PITCH_DYN, C_SPLIT_KY_PEAK, C_SPLIT_STD, C_ATTITUDE_STD, C_RADIUS_LEARNT,
+ C_RADIUS_PRIOR_STD) = range(20)
+N_CFG = 20
 Z_OMEGA = int(pm.Z.OMEGA_FL)
 _PRIOR_REFERENCE_INTERVAL = pm.PRIOR_REFERENCE_INTERVAL
 Z_AX = int(pm.Z.AX)
@@ -162,6 +163,19 @@ class EstimatorTuning:
         radius_std: m, one-sigma of the free-rolling radius used in the slips. The
             ``radius_XX`` columns report that radius once the wheel has rolled free (before,
             the filter's), with this one-sigma and the load's effect on it.
+        radius_learn_time: s, free rolling a wheel must have been seen for before its
+            free-rolling radius counts as learnt (one-sigma ``radius_std``); until then the
+            slips take the effective rolling radius of the vehicle file (its
+            ``effective_rolling_radius``, else ``R0 - (R0 - R_loaded) / 3``, the contact
+            patch's geometry: Jazar, Vehicle Dynamics: Theory and Application) with the
+            relative one-sigma ``radius_prior_rel_std``. (The filter's radius state is not a
+            prior for them: it starts at the loaded radius, 3.6 % short of the effective one
+            on the Table 1 car, and under drive or braking trades off against the slip; a
+            drive that started from rest and pulled away read its driven wheels' slip as
+            -0.02 against a true 0.024, the peak friction's stiffnesses learnt 40 per unit
+            load from it, and the first stop then read a dry road's friction as 0.3.)
+        radius_prior_rel_std: relative one-sigma of that prior radius (tread wear alone moves
+            a passenger tire's radius by about 2 %).
         force_lag: s, lag of the filtered force behind the slip in a transient; the force
             rate times it is added to the force's one-sigma for the peak-friction update.
         load_split: share each axle's estimated lateral force between its wheels in
@@ -216,6 +230,8 @@ class EstimatorTuning:
     free_rolling_force: float = 0.05
     radius_time_constant: float = 2.0
     radius_std: float = 0.0015
+    radius_learn_time: float = 0.5
+    radius_prior_rel_std: float = 0.01
     force_lag: float = 0.1
     load_split: bool = True
     split_stiffness_peak_load: float = 2.0
@@ -240,6 +256,8 @@ class EstimatorTuning:
         c[C_RADIUS_TAU] = self.radius_time_constant
         c[C_RADIUS_STD] = self.radius_std
         c[C_FORCE_LAG] = self.force_lag
+        c[C_RADIUS_LEARNT] = self.radius_learn_time
+        c[C_RADIUS_PRIOR_STD] = self.radius_prior_rel_std
         c[C_LOAD_SPLIT] = 1.0 if self.load_split else 0.0
         c[C_MASS] = MASS_MODES[self.mass_estimation]
         c[C_FZ_FLOOR] = self.fz_floor
@@ -382,6 +400,16 @@ def _brush_axle_share(total, c_l, c_r, f_l, f_r, slip):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def _effective_radius_prior(p, static_load):
+    """m, a wheel's free-rolling radius before it is learnt: the vehicle file's effective
+    rolling radius, else R0 - (R0 - R_loaded) / 3 at the static load (see
+    ``EstimatorTuning.radius_learn_time``)."""
+    if p[P.EFFECTIVE_RADIUS] > 0.0:
+        return p[P.EFFECTIVE_RADIUS]
+    return p[P.UNLOADED_RADIUS] - static_load / (3.0 * p[P.TIRE_STIFFNESS])
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def run_kernel(
     k0, k1, t, z, u, z_valid,
     x, cov, p, q, r_diag, gate, var_bounds, ws, status, u_prev,
@@ -506,7 +534,7 @@ def run_kernel(
             # radius state is not used for the slip: under braking or drive it trades off
             # against the slip, which is what is to be measured.
             if radius_free[0, i] <= 0.0:
-                radius_free[0, i] = x[S.RADIUS_FL + i]
+                radius_free[0, i] = _effective_radius_prior(p, p_loads[P.FZ0_FL + i])
             om_meas = z[k, Z_OMEGA + i]
             # on the ground (half its static load at least: a wheel near lift-off carries no
             # force because it carries no load, and may spin free) and rolling with it (the
@@ -520,9 +548,13 @@ def run_kernel(
                     radius_free[1, i] = min(radius_free[1, i] + dt, cfg[C_RADIUS_TAU])
                     a = dt / radius_free[1, i]
                     radius_free[0, i] += a * (vxw / om_meas - radius_free[0, i])
+            if radius_free[1, i] >= cfg[C_RADIUS_LEARNT]:
+                rad_var = cfg[C_RADIUS_STD] ** 2
+            else:
+                rad_var = (cfg[C_RADIUS_PRIOR_STD] * radius_free[0, i]) ** 2
             sx, sy, vsx, vsy, vxw = _wheel_slip(
                 i, x, cov, tire_steer, p, z[k, Z_OMEGA + i], r_diag[Z_OMEGA + i],
-                radius_free[0, i], cfg[C_RADIUS_STD] ** 2)
+                radius_free[0, i], rad_var)
             wheel_slip[0, i] = sx
             wheel_slip[1, i] = sy
             wheel_slip[2, i] = vsx

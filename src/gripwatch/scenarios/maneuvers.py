@@ -23,6 +23,10 @@ builder returns a :class:`Scenario`; :data:`MANEUVERS` maps the command-line nam
   throttle released.
 - ``benign``: ten minutes of highway and country-road driving with gentle curves and speed
   changes, for false-alarm tests (ay below 2.5 m/s^2, |ax| below 1.5 m/s^2).
+- ``start-stop``: town driving from rest, for false-alarm tests at launches and stops (as a
+  real log begins and ends): ``cycles`` times a wait, pulling away at 2 m/s^2 to 50 km/h, a
+  gentle curve (ay 1.3 m/s^2), a stop at 2.5 m/s^2 and a wait; each change of
+  acceleration takes ``onset`` seconds, as a driver's pedal does.
 """
 
 from __future__ import annotations
@@ -243,6 +247,40 @@ def benign(road: Road, duration: float = 600.0, wheelbase: float = 3.048,
                  steer=steer, speed_ref=speed, accel_ref=accel)
 
 
+def start_stop(road: Road, speed: float = 50 / 3.6, acceleration: float = 2.0,
+               deceleration: float = 2.5, curve_radius: float = 150.0, wait: float = 3.0,
+               cruise: float = 10.0, cycles: int = 2, onset: float = 0.5,
+               wheelbase: float = 3.048, understeer_gradient: float = 0.004) -> Scenario:
+    """Wait, pull away, cruise through a curve, stop; ``cycles`` times, then a last wait."""
+    if cycles < 1 or speed <= 0 or acceleration <= 0 or deceleration <= 0 or onset < 0:
+        raise ValueError("start-stop needs cycles >= 1, positive speed, acceleration and "
+                         "deceleration, and onset >= 0")
+    launch = speed / acceleration + onset  # the onsets' half-ramps cost onset / 2 each
+    stop = speed / deceleration + onset
+    cycle = wait + launch + cruise + stop
+    duration = cycles * cycle + wait
+    t = _grid(duration)
+    accel = np.zeros_like(t)
+    curvature = np.zeros_like(t)
+    ramp = max(onset, TABLE_DT)
+    for c in range(cycles):
+        t0 = c * cycle + wait
+        t_stop = t0 + launch + cruise
+        for start, end, level in ((t0, t0 + launch, acceleration),
+                                  (t_stop, t_stop + stop, -deceleration)):
+            accel += level * (_smoothstep((t - start) / ramp)
+                              - _smoothstep((t - end + ramp) / ramp))
+        s = (t - (t0 + launch + 0.1 * cruise)) / (0.8 * cruise)
+        inside = (s >= 0) & (s <= 1)
+        curvature[inside] += (-1) ** c / curve_radius * np.sin(math.pi * s[inside]) ** 2
+    speed_ref = np.clip(np.cumsum(accel) * TABLE_DT, 0.0, speed)
+    accel = np.where((speed_ref <= 0.0) & (accel < 0.0), 0.0, accel)
+    steer = curvature * (wheelbase + understeer_gradient * speed_ref**2)
+    return _base("start-stop", duration, 0.0, road,
+                 f"{cycles} x pull away to {speed * 3.6:.0f} km/h, curve, stop",
+                 steer=steer, speed_ref=speed_ref, accel_ref=accel)
+
+
 ManeuverBuilder = Callable[..., Scenario]
 
 MANEUVERS: dict[str, ManeuverBuilder] = {
@@ -255,4 +293,5 @@ MANEUVERS: dict[str, ManeuverBuilder] = {
     "split-brake": split_brake,
     "j-turn": j_turn,
     "benign": benign,
+    "start-stop": start_stop,
 }
