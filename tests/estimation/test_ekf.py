@@ -188,6 +188,26 @@ def simulate_sensor_log(p, x0, u_seq, dt, rng, noise=True):
     return xs, zs
 
 
+def test_a_state_pseudo_measurement_is_the_kalman_update():
+    """ekf.state_update (the standstill's zero yaw rate and v_y) against the textbook form
+    x + P e (z - x_j) / (P_jj + r), P - P e e' P / (P_jj + r), on a random covariance."""
+    rng = np.random.default_rng(4)
+    a = rng.normal(size=(N_STATES, N_STATES))
+    cov = a @ a.T / N_STATES + 0.1 * np.eye(N_STATES)
+    x = rng.normal(size=N_STATES)
+    j, z, r = S.YAW_RATE, 0.0, 1e-3
+    s = cov[j, j] + r
+    x_ref = x + cov[:, j] * (z - x[j]) / s
+    cov_ref = cov - np.outer(cov[:, j], cov[:, j]) / s
+    bounds = np.stack([np.full(N_STATES, 1e-12), np.full(N_STATES, 1e6)])
+    x1, cov1 = x.copy(), cov.copy()
+    ekf.state_update(x1, cov1, j, z, r, bounds, ekf.make_workspace())
+    np.testing.assert_allclose(x1, x_ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(cov1, cov_ref, rtol=1e-10, atol=1e-12)
+    assert np.array_equal(cov1, cov1.T)
+    assert np.linalg.eigvalsh(cov1).min() > 0
+
+
 def test_static_car_stays_static(params, tuning):
     x_true = np.zeros(N_STATES)
     x_true[S.RADIUS_FL:S.RADIUS_RR + 1] = (params[P.UNLOADED_RADIUS]

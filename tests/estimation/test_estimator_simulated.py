@@ -91,6 +91,36 @@ def test_a_drive_from_rest_reads_its_slips_and_no_wrong_friction(run):
         assert (est[f"mu_{w}"] + 1.5 * est[f"mu_{w}_std"]).min() > 0.6, w
 
 
+@pytest.mark.parametrize("offset", [0.02, -0.02])
+def test_a_stop_calibrates_the_yaw_gyro(cars, offset):
+    """A log that starts at rest with a yaw gyro 0.02 rad/s (1.1 deg/s) off: the standstill
+    update reads the offset before the car moves; switched off, the offset (20 times the
+    filter's prior) drove the sideslip tens of degrees off once the car moved."""
+    from gripwatch.estimation.estimator import EstimatorTuning
+
+    nominal, truth = cars
+    log = simulation.simulate("start-stop", mu=0.8, vehicle=truth, seed=7)
+    true_offset = float(np.median((log["yaw_rate"] - log["true_yaw_rate"])[log["t"] < 2.5]))
+    log["yaw_rate"] += offset
+    moving = (log["true_vx"] > 5.0).to_numpy()
+    true_sideslip = np.degrees(np.arctan2(log["true_vy"], log["true_vx"])).to_numpy()
+    on = estimate(log, nominal)
+    off = estimate(log, nominal, tuning=EstimatorTuning(standstill_time=0.0))
+    rest_time = float(np.sum(np.abs(log["true_vx"].to_numpy()) < 0.05) * 0.01)
+    assert 2.0 < on.info["standstill_seconds"] <= rest_time
+    assert off.info["standstill_seconds"] == 0.0
+    value, sigma = on.info["sensor_biases"]["bias_yaw_rate"]
+    assert abs(value - (true_offset + offset)) < 0.001
+    assert sigma < 0.001
+
+    def sideslip_rms(result):
+        err = np.degrees(result.frame["sideslip"].to_numpy()) - true_sideslip
+        return float(np.sqrt(np.mean(err[moving] ** 2)))
+
+    assert sideslip_rms(on) < 0.1
+    assert sideslip_rms(off) > 1.0
+
+
 def test_state_force_and_load_errors(run, cars):
     """Issue 3's targets where they hold on this run (measured: vx 0.014 m/s, sideslip
     0.18 deg, roll 0.12, pitch 0.02, Fx 0.6-3.1 %, Fy 2.1 / 2.5 %); the normal forces and the

@@ -994,6 +994,34 @@ def initial_state(first_sample, vehicle, tuning: FilterTuning | None = None,
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def state_update(x, P, j, z, r, var_bounds, ws):
+    """Measurement update with the scalar pseudo-measurement ``x[j] = z`` of variance ``r``.
+
+    Joseph form, as :func:`update` (``P + K T' - b K'``, ``b = P e_j``, ``T = (P_jj + r) K -
+    b``), then P symmetrised exactly and its diagonal bounded. For what is known without a
+    sensor: a car at rest neither yaws nor slides (the estimator's standstill update).
+    """
+    mats, vecs, iwork = ws
+    n = x.shape[0]
+    b = vecs[1]
+    kg = vecs[2]
+    total = P[j, j] + r
+    if not total > 0.0:
+        return
+    nu = z - x[j]
+    for c in range(n):
+        b[c] = P[c, j]
+        kg[c] = b[c] / total
+    for c in range(n):
+        x[c] += kg[c] * nu
+    for a in range(n):
+        for c in range(a, n):
+            P[a, c] += kg[a] * (total * kg[c] - b[c]) - b[a] * kg[c]
+    _mirror_upper(P)
+    _bound_diagonal(P, var_bounds)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def run_filter(x0, P0, t, u_seq, z_seq, z_valid, p, q, r_diag, gate, var_bounds, ws):
     """Filter a whole log: predict to each sample time, then update with its measurements.
 

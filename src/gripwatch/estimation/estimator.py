@@ -102,9 +102,12 @@ N_MISC = 8
 (C_MAX_DT, C_FEEDBACK, C_RLS_TAU, C_RLS_P0, C_RLS_PMAX, C_TRANSFER_STD, C_STATIC_STD,
  C_FREE_ROLL, C_RADIUS_TAU, C_RADIUS_STD, C_FORCE_LAG, C_LOAD_SPLIT, C_MASS, C_FZ_FLOOR,
  C_PITCH_DYN, C_SPLIT_KY_PEAK, C_SPLIT_STD, C_ATTITUDE_STD, C_RADIUS_LEARNT,
- C_RADIUS_PRIOR_STD) = range(20)
-N_CFG = 20
+ C_RADIUS_PRIOR_STD, C_STILL_TIME, C_STILL_SPEED, C_STILL_OMEGA, C_STILL_YAW_STD,
+ C_STILL_VY_STD, C_STILL_GYRO_STD) = range(26)
+N_CFG = 26
 Z_OMEGA = int(pm.Z.OMEGA_FL)
+Z_SPEED = int(pm.Z.SPEED)
+Z_YAW_RATE = int(pm.Z.YAW_RATE)
 _PRIOR_REFERENCE_INTERVAL = pm.PRIOR_REFERENCE_INTERVAL
 Z_AX = int(pm.Z.AX)
 U_DRIVE = int(pm.U.DRIVE_TORQUE_FL)
@@ -123,7 +126,11 @@ K_MU_STD = 10  # (the posterior changes only when it is updated)
 K_MU_STALE = 14  # 4 entries: 1 when the posterior changed since its moments were computed
 K_FUSED_MEAN = 18  # 4 + 4 entries: the reported mu and sigma with the track partner's prior
 K_FUSED_STD = 22
-N_CLOCK = 26
+K_STILL_TIME = 26  # s the car has been at rest so far (0 while it moves)
+K_STILL_TOTAL = 27  # s of standstill updates over the log
+K_STILL_SPEED = 28  # the speed sensor, low-passed over standstill_time
+K_STILL_OMEGA = 29  # 4 entries: each wheel-speed sensor, low-passed likewise
+N_CLOCK = 33
 TRACK_PARTNER = (2, 3, 0, 1)  # fl-rl, fr-rr: the wheel ahead or behind on the same track
 
 
@@ -176,6 +183,19 @@ class EstimatorTuning:
             load from it, and the first stop then read a dry road's friction as 0.3.)
         radius_prior_rel_std: relative one-sigma of that prior radius (tread wear alone moves
             a passenger tire's radius by about 2 %).
+        standstill_time: s; the car counts as at rest once the speed sensor and every
+            wheel-speed sensor used, each low-passed over this time, have read below
+            ``standstill_speed`` (m/s) and ``standstill_wheel_speed`` (rad/s) for this long.
+            At rest each sample adds the pseudo-measurements yaw rate = 0 (one-sigma
+            ``standstill_yaw_rate_std``, rad/s) and v_y = 0 (``standstill_vy_std``, m/s): a
+            car whose wheels do not turn neither yaws nor slides, so the yaw gyro's reading
+            is its offset (taken with ``standstill_gyro_std``, rad/s, a yaw-rate sensor's
+            white noise at 100 Hz) and is read off at every stop, as an ESC calibrates its
+            gyro. (Without it a log starting
+            at rest with a gyro 0.02 rad/s off kept a yaw rate of 0.016 rad/s while parked,
+            and once moving drifted to 27 deg of sideslip.) ``standstill_time = 0``: off.
+            Creeping at full lock within the wheel-speed threshold (0.018 m/s on the Table 1
+            car) is a yaw rate of at most 0.004 rad/s.
         force_lag: s, lag of the filtered force behind the slip in a transient; the force
             rate times it is added to the force's one-sigma for the peak-friction update.
         load_split: share each axle's estimated lateral force between its wheels in
@@ -232,6 +252,12 @@ class EstimatorTuning:
     radius_std: float = 0.0015
     radius_learn_time: float = 0.5
     radius_prior_rel_std: float = 0.01
+    standstill_time: float = 0.5
+    standstill_speed: float = 0.05
+    standstill_wheel_speed: float = 0.05
+    standstill_yaw_rate_std: float = 0.002
+    standstill_vy_std: float = 0.01
+    standstill_gyro_std: float = 0.003
     force_lag: float = 0.1
     load_split: bool = True
     split_stiffness_peak_load: float = 2.0
@@ -258,6 +284,12 @@ class EstimatorTuning:
         c[C_FORCE_LAG] = self.force_lag
         c[C_RADIUS_LEARNT] = self.radius_learn_time
         c[C_RADIUS_PRIOR_STD] = self.radius_prior_rel_std
+        c[C_STILL_TIME] = self.standstill_time
+        c[C_STILL_SPEED] = self.standstill_speed
+        c[C_STILL_OMEGA] = self.standstill_wheel_speed
+        c[C_STILL_YAW_STD] = self.standstill_yaw_rate_std
+        c[C_STILL_VY_STD] = self.standstill_vy_std
+        c[C_STILL_GYRO_STD] = self.standstill_gyro_std
         c[C_LOAD_SPLIT] = 1.0 if self.load_split else 0.0
         c[C_MASS] = MASS_MODES[self.mass_estimation]
         c[C_FZ_FLOOR] = self.fz_floor
@@ -410,6 +442,36 @@ def _effective_radius_prior(p, static_load):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def _at_rest(k, z, z_valid, x, dt, cfg, clock):
+    """Whether the car has been at rest for ``standstill_time`` (EstimatorTuning): the speed
+    sensor and each wheel-speed sensor used, low-passed over that time, near zero, and the
+    filter's v_x too. Updates the low-passes and the time at rest in ``clock``."""
+    tau = cfg[C_STILL_TIME]
+    if dt <= 0.0:
+        clock[K_STILL_SPEED] = 0.0 if math.isnan(z[k, Z_SPEED]) else z[k, Z_SPEED]
+        for i in range(4):
+            om = z[k, Z_OMEGA + i]
+            clock[K_STILL_OMEGA + i] = 0.0 if math.isnan(om) else om
+        clock[K_STILL_TIME] = 0.0
+        return False
+    a = 1.0 - math.exp(-dt / tau)
+    still = abs(x[S.VX]) < 2.0 * cfg[C_STILL_SPEED]
+    if z_valid[Z_SPEED]:
+        v = z[k, Z_SPEED]
+        if not math.isnan(v):
+            clock[K_STILL_SPEED] += a * (v - clock[K_STILL_SPEED])
+        still = still and abs(clock[K_STILL_SPEED]) < cfg[C_STILL_SPEED]
+    for i in range(4):
+        if z_valid[Z_OMEGA + i]:
+            om = z[k, Z_OMEGA + i]
+            if not math.isnan(om):
+                clock[K_STILL_OMEGA + i] += a * (om - clock[K_STILL_OMEGA + i])
+            still = still and abs(clock[K_STILL_OMEGA + i]) < cfg[C_STILL_OMEGA]
+    clock[K_STILL_TIME] = clock[K_STILL_TIME] + dt if still else 0.0
+    return clock[K_STILL_TIME] >= tau
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def run_kernel(
     k0, k1, t, z, u, z_valid,
     x, cov, p, q, r_diag, gate, var_bounds, ws, status, u_prev,
@@ -469,6 +531,19 @@ def run_kernel(
                                    - (uk[0] - u_prev[0]) * (tau / dt) * (1.0 - a))
             else:
                 p[P.SLIP_STEER] = uk[0]
+        if cfg[C_STILL_TIME] > 0.0 and _at_rest(k, z, z_valid, x, dt, cfg, clock):
+            # at rest: no yaw, no sideslip velocity (EstimatorTuning.standstill_time); before
+            # the sensors' update, so that the gyro's reading is taken as its offset
+            ekf.state_update(x, cov, S.YAW_RATE, 0.0, cfg[C_STILL_YAW_STD] ** 2, var_bounds,
+                             ws)
+            ekf.state_update(x, cov, S.VY, 0.0, cfg[C_STILL_VY_STD] ** 2, var_bounds, ws)
+            # and the yaw gyro reads its offset, with its own noise (the filter's gyro row
+            # carries model error as well, five times the sensor's, and would take minutes)
+            gyro = z[k, Z_YAW_RATE]
+            if z_valid[Z_YAW_RATE] and not math.isnan(gyro):
+                ekf.state_update(x, cov, S.BIAS_YAW_RATE, gyro - x[S.YAW_RATE],
+                                 cfg[C_STILL_GYRO_STD] ** 2, var_bounds, ws)
+            clock[K_STILL_TOTAL] += dt
         nis, n_used = ekf.update(x, cov, z[k], z_valid, uk, p, r_diag, gate, var_bounds,
                                  ws, status)
         for j in range(uk.shape[0]):
@@ -1095,6 +1170,8 @@ class Estimator:
             "used": {names[k]: int(self.status_counts[k, ekf.STATUS_USED])
                      for k in range(N_MEAS) if self.status_counts[k, ekf.STATUS_USED]},
             "samples": int(self.samples),
+            # s of the log at rest, where the standstill updates ran (standstill_time)
+            "standstill_seconds": float(self.clock[K_STILL_TOTAL]),
             # the offsets of the sensors used, as the filter ends the log: (value, one-sigma)
             "sensor_biases": {} if self.x is None else {
                 pm.STATE_NAMES[j]: (float(self.x[j]), math.sqrt(max(self.cov[j, j], 0.0)))
