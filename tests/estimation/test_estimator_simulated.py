@@ -107,7 +107,8 @@ def test_a_stop_calibrates_the_yaw_gyro(cars, offset):
     on = estimate(log, nominal)
     off = estimate(log, nominal, tuning=EstimatorTuning(standstill_time=0.0))
     rest_time = float(np.sum(np.abs(log["true_vx"].to_numpy()) < 0.05) * 0.01)
-    assert 2.0 < on.info["standstill_seconds"] <= rest_time
+    # each of the three rests counts from within a second of the stop
+    assert rest_time - 3.0 < on.info["standstill_seconds"] <= rest_time
     assert off.info["standstill_seconds"] == 0.0
     value, sigma = on.info["sensor_biases"]["bias_yaw_rate"]
     assert abs(value - (true_offset + offset)) < 0.001

@@ -108,6 +108,10 @@ N_CFG = 26
 Z_OMEGA = int(pm.Z.OMEGA_FL)
 Z_SPEED = int(pm.Z.SPEED)
 Z_YAW_RATE = int(pm.Z.YAW_RATE)
+STANDSTILL_FILTER_TIME = 0.1
+"""s, low-pass of the speed sensors for the standstill check: the simulator's sensor noise
+(0.05 m/s, 0.05 rad/s at 100 Hz) comes down to 0.011, a fifth of the thresholds, and a stop
+at 2.5 m/s^2 reads as at rest 0.16 s after it (then standstill_time)."""
 _PRIOR_REFERENCE_INTERVAL = pm.PRIOR_REFERENCE_INTERVAL
 Z_AX = int(pm.Z.AX)
 U_DRIVE = int(pm.U.DRIVE_TORQUE_FL)
@@ -184,7 +188,8 @@ class EstimatorTuning:
         radius_prior_rel_std: relative one-sigma of that prior radius (tread wear alone moves
             a passenger tire's radius by about 2 %).
         standstill_time: s; the car counts as at rest once the speed sensor and every
-            wheel-speed sensor used, each low-passed over this time, have read below
+            wheel-speed sensor used, each low-passed (:data:`STANDSTILL_FILTER_TIME`), have
+            read below
             ``standstill_speed`` (m/s) and ``standstill_wheel_speed`` (rad/s) for this long.
             At rest each sample adds the pseudo-measurements yaw rate = 0 (one-sigma
             ``standstill_yaw_rate_std``, rad/s) and v_y = 0 (``standstill_vy_std``, m/s): a
@@ -444,9 +449,9 @@ def _effective_radius_prior(p, static_load):
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _at_rest(k, z, z_valid, x, dt, cfg, clock):
     """Whether the car has been at rest for ``standstill_time`` (EstimatorTuning): the speed
-    sensor and each wheel-speed sensor used, low-passed over that time, near zero, and the
-    filter's v_x too. Updates the low-passes and the time at rest in ``clock``."""
-    tau = cfg[C_STILL_TIME]
+    sensor and each wheel-speed sensor used, low-passed over STANDSTILL_FILTER_TIME, near
+    zero, and the filter's v_x too. Updates the low-passes and the time at rest in
+    ``clock``."""
     if dt <= 0.0:
         clock[K_STILL_SPEED] = 0.0 if math.isnan(z[k, Z_SPEED]) else z[k, Z_SPEED]
         for i in range(4):
@@ -454,7 +459,7 @@ def _at_rest(k, z, z_valid, x, dt, cfg, clock):
             clock[K_STILL_OMEGA + i] = 0.0 if math.isnan(om) else om
         clock[K_STILL_TIME] = 0.0
         return False
-    a = 1.0 - math.exp(-dt / tau)
+    a = 1.0 - math.exp(-dt / STANDSTILL_FILTER_TIME)
     still = abs(x[S.VX]) < 2.0 * cfg[C_STILL_SPEED]
     if z_valid[Z_SPEED]:
         v = z[k, Z_SPEED]
@@ -468,7 +473,7 @@ def _at_rest(k, z, z_valid, x, dt, cfg, clock):
                 clock[K_STILL_OMEGA + i] += a * (om - clock[K_STILL_OMEGA + i])
             still = still and abs(clock[K_STILL_OMEGA + i]) < cfg[C_STILL_OMEGA]
     clock[K_STILL_TIME] = clock[K_STILL_TIME] + dt if still else 0.0
-    return clock[K_STILL_TIME] >= tau
+    return clock[K_STILL_TIME] >= cfg[C_STILL_TIME]
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})

@@ -4,7 +4,9 @@ Both run every integration step inside the simulation loop.
 
 - Longitudinal (:class:`LongMode`): ``SPEED`` tracks the speed reference with a PI law and
   the reference acceleration as feed-forward, ``F = m a_ref + drag + m (k_p e + k_i int e)``,
-  turned into drive torque on the driven axle or brake torque split front/rear; ``COAST``
+  turned into drive torque on the driven axle or brake torque split front/rear (with a
+  reference of 0 and under 0.5 m/s it holds at least 1500 N m of brake, as a foot on the
+  pedal holds a stopped car); ``COAST``
   applies no torque (throttle released); ``TORQUE`` applies the tabulated torques as given.
 - Lateral: open-loop road-wheel angle from the table, or pure pursuit (Coulter 1992) on a
   path ``Y(X)`` with a speed-proportional look-ahead, referenced at the rear axle.
@@ -23,6 +25,10 @@ from gripwatch.model import state as _state
 from gripwatch.model.state import BRAKE, DRIVE, N_INPUTS, S, U
 
 compiled.refresh_cache(__file__, [_state])
+
+
+HOLD_SPEED = 0.5  # m/s: below it, with a reference of 0, the driver holds the car
+HOLD_BRAKE_TORQUE = 1500.0  # N m, the whole car's brake torque that holds it at rest
 
 
 class LongMode(IntEnum):
@@ -122,6 +128,11 @@ def driver_inputs(t, dt, x, dt_table, steer_tab, mode_tab, vref_tab, aref_tab, d
         force = (m * _table(t, dt_table, aref_tab) + cp[CP.DRAG] * v * abs(v)
                  + m * (cp[CP.KP_SPEED] * error + cp[CP.KI_SPEED] * integral))
         torque = force * cp[CP.RADIUS]
+        if _table(t, dt_table, vref_tab) <= 0.0 and v < HOLD_SPEED:
+            # stopped, or stopping the last bit: the foot stays on the brake, as a driver's
+            # does (a PI law alone lets the car creep: 0.04 m/s with the Table 1 car)
+            torque = min(torque, -HOLD_BRAKE_TORQUE)
+            cs[CS.SPEED_INTEGRAL] = 0.0
         if torque >= 0.0:
             torque = min(torque, cp[CP.MAX_DRIVE])
             front = cp[CP.FRONT_DRIVE_SHARE]
