@@ -132,7 +132,7 @@ K_FUSED_MEAN = 18  # 4 + 4 entries: the reported mu and sigma with the track par
 K_FUSED_STD = 22
 K_STILL_TIME = 26  # s the car has been at rest so far (0 while it moves)
 K_STILL_TOTAL = 27  # s of standstill updates over the log
-K_STILL_SPEED = 28  # the speed sensor, low-passed over standstill_time
+K_STILL_SPEED = 28  # the speed sensor, low-passed over STANDSTILL_FILTER_TIME
 K_STILL_OMEGA = 29  # 4 entries: each wheel-speed sensor, low-passed likewise
 N_CLOCK = 33
 TRACK_PARTNER = (2, 3, 0, 1)  # fl-rl, fr-rr: the wheel ahead or behind on the same track
@@ -189,16 +189,16 @@ class EstimatorTuning:
             a passenger tire's radius by about 2 %).
         standstill_time: s; the car counts as at rest once the speed sensor and every
             wheel-speed sensor used, each low-passed (:data:`STANDSTILL_FILTER_TIME`), have
-            read below
-            ``standstill_speed`` (m/s) and ``standstill_wheel_speed`` (rad/s) for this long.
+            read below ``standstill_speed`` (m/s) and ``standstill_wheel_speed`` (rad/s) for
+            this long.
             At rest each sample adds the pseudo-measurements yaw rate = 0 (one-sigma
             ``standstill_yaw_rate_std``, rad/s) and v_y = 0 (``standstill_vy_std``, m/s): a
             car whose wheels do not turn neither yaws nor slides, so the yaw gyro's reading
             is its offset (taken with ``standstill_gyro_std``, rad/s, a yaw-rate sensor's
             white noise at 100 Hz) and is read off at every stop, as an ESC calibrates its
-            gyro. (Without it a log starting
-            at rest with a gyro 0.02 rad/s off kept a yaw rate of 0.016 rad/s while parked,
-            and once moving drifted to 27 deg of sideslip.) ``standstill_time = 0``: off.
+            gyro. (Without it a log starting at rest with a gyro 0.02 rad/s off kept a yaw
+            rate of 0.016 rad/s while parked, and once moving drifted to 27 deg of
+            sideslip.) ``standstill_time = 0``: off.
             Creeping at full lock within the wheel-speed threshold (0.018 m/s on the Table 1
             car) is a yaw rate of at most 0.004 rad/s.
         force_lag: s, lag of the filtered force behind the slip in a transient; the force
@@ -544,10 +544,12 @@ def run_kernel(
             ekf.state_update(x, cov, S.VY, 0.0, cfg[C_STILL_VY_STD] ** 2, var_bounds, ws)
             # and the yaw gyro reads its offset, with its own noise (the filter's gyro row
             # carries model error as well, five times the sensor's, and would take minutes)
+            # and what is left of the yaw rate's uncertainty
             gyro = z[k, Z_YAW_RATE]
             if z_valid[Z_YAW_RATE] and not math.isnan(gyro):
                 ekf.state_update(x, cov, S.BIAS_YAW_RATE, gyro - x[S.YAW_RATE],
-                                 cfg[C_STILL_GYRO_STD] ** 2, var_bounds, ws)
+                                 cfg[C_STILL_GYRO_STD] ** 2 + cov[S.YAW_RATE, S.YAW_RATE],
+                                 var_bounds, ws)
             clock[K_STILL_TOTAL] += dt
         nis, n_used = ekf.update(x, cov, z[k], z_valid, uk, p, r_diag, gate, var_bounds,
                                  ws, status)
