@@ -25,6 +25,23 @@ def test_simulate_writes_a_spec_log(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
 
 
+def test_every_standard_maneuver_is_a_command_line_choice():
+    from gripwatch.cli import MANEUVER_NAMES
+    from gripwatch.scenarios.maneuvers import MANEUVERS
+
+    assert MANEUVER_NAMES == tuple(MANEUVERS)
+
+
+def test_estimate_tells_the_sensor_offsets_and_the_time_at_rest(tmp_path, capsys):
+    log = tmp_path / "town.parquet"
+    assert main(["simulate", "--maneuver", "start-stop", "--seed", "1", "--out", str(log)]) == 0
+    capsys.readouterr()
+    assert main(["estimate", str(log), "--out", str(tmp_path / "est.parquet")]) == 0
+    out = capsys.readouterr().out
+    assert "sensor offsets at the end: yaw_rate" in out and "rad/s" in out
+    assert "at rest for" in out
+
+
 def test_simulate_without_noise_logs_the_truth(tmp_path):
     out = tmp_path / "log.csv"
     assert main(["simulate", "--maneuver", "step-steer", "--no-noise", "--out", str(out)]) == 0

@@ -133,6 +133,14 @@ def estimate_one(log_path: str | Path, out: str | Path, vehicle: Vehicle | str |
                               "mass_std_kg": round(float(result.frame["mass_std"].iloc[-1]), 1),
                               "drag_kg_per_m": round(result.info["drag_final"], 3),
                               "road_force_n": round(result.info["road_force_final"], 1)}
+    # the sensors' offsets the filter ends with (value, one-sigma; SI units) and how long the
+    # car stood still, where the yaw gyro's offset is read directly
+    biases = result.info.get("sensor_biases") or {}
+    if biases:
+        summary["sensor_offsets"] = {name: [float(v), float(sd)]
+                                     for name, (v, sd) in biases.items()}
+    if result.info.get("standstill_seconds"):
+        summary["standstill_s"] = round(float(result.info["standstill_seconds"]), 2)
     if result.info.get("restarts"):
         summary["restarts"] = result.info["restarts"]
     if result.info.get("pauses"):
@@ -221,6 +229,14 @@ def format_summary(summary: dict[str, Any]) -> str:
         lines.append(f"learnt at the end: mass {v['mass_kg']:.0f} +- {v['mass_std_kg']:.0f} kg,"
                      f" drag {v['drag_kg_per_m']:.2f} kg/m, road force {v['road_force_n']:.0f} N"
                      " (a grade's m g sin(theta), uphill positive)")
+    if summary.get("sensor_offsets"):
+        units = {"bias_ax": "m/s^2", "bias_ay": "m/s^2", "bias_steer": "rad"}
+        parts = [f"{name.removeprefix('bias_')} {v:+.4g} +- {sd:.2g} {units.get(name, 'rad/s')}"
+                 for name, (v, sd) in summary["sensor_offsets"].items()]
+        lines.append("sensor offsets at the end: " + ", ".join(parts))
+    if summary.get("standstill_s"):
+        lines.append(f"at rest for {summary['standstill_s']:.1f} s (the yaw gyro's offset read"
+                     " there)")
     if summary.get("dropouts_by_column"):
         worst = sorted(summary["dropouts_by_column"].items(), key=lambda kv: -kv[1])
         lines.append("dropouts by column: " + ", ".join(f"{c} {n}" for c, n in worst[:6])

@@ -18,8 +18,10 @@ from pathlib import Path
 
 from gripwatch import __version__
 
+# gripwatch.scenarios.maneuvers.MANEUVERS' names, here so that the parser does not import the
+# simulator (and numba) for --help; a test keeps the two equal
 MANEUVER_NAMES = ("ramp-steer", "step-steer", "sine-dwell", "lane-change", "brake", "brake-turn",
-                  "split-brake", "j-turn", "benign")
+                  "split-brake", "j-turn", "benign", "start-stop")
 
 
 class CommandError(Exception):
