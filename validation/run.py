@@ -163,10 +163,10 @@ def reference_logs() -> str:
 
 
 def detection(maneuvers=(("ramp-steer", 0.3), ("ramp-steer", 0.5), ("ramp-steer", 0.8),
-                         ("step-steer", 0.3), ("lane-change", 0.5), ("lane-change", 0.8),
-                         ("lane-change", 1.0), ("j-turn", 1.0), ("sine-dwell", 0.8),
-                         ("brake", 0.3), ("brake", 0.8), ("brake-turn", 0.3),
-                         ("benign", 0.8))) -> str:
+                         ("step-steer", 0.3), ("lane-change", 0.3), ("lane-change", 0.5),
+                         ("lane-change", 0.8), ("lane-change", 1.0), ("j-turn", 1.0),
+                         ("sine-dwell", 0.8), ("brake", 0.3), ("brake", 0.8),
+                         ("brake-turn", 0.3), ("benign", 0.8), ("start-stop", 0.8))) -> str:
     nominal = load_vehicle()
     truth_car = perturbed_vehicle(nominal)
     loads = static_wheel_loads(nominal)

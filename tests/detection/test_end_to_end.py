@@ -73,14 +73,15 @@ def test_benign_drive_raises_nothing(runs):
     assert runs["benign"]["events"] == [], runs["benign"]["events"][:5]
 
 
-@pytest.mark.xfail(strict=True, reason="issue 4, not met: on mu 0.3 the tires go from 0.8 to "
-                   "0.95 of the friction in 0.33-0.57 s at 0.24 of a dry road's, where the "
-                   "peak friction is not yet identified (README, Detection against the truth)")
-def test_friction_warning_before_the_limit_on_a_low_friction_ramp_steer():
+@pytest.mark.xfail(strict=True, reason="issue 4, not met: on mu 0.3 a tire at 0.8 of the "
+                   "friction uses 0.24 of a dry road's, and the peak friction is not identified "
+                   "before the limit (README, Detection against the truth)")
+@pytest.mark.parametrize("maneuver", ("ramp-steer", "lane-change"))
+def test_friction_warning_before_the_limit_on_a_low_friction_road(maneuver):
     nominal = load_vehicle()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        log = simulation.simulate("ramp-steer", mu=0.3,
+        log = simulation.simulate(maneuver, mu=0.3,
                                   vehicle=simulation.perturbed_vehicle(nominal), seed=1)
     result = evaluate(log, estimate(log, nominal).frame, load_thresholds(),
                       static_loads=static_wheel_loads(nominal))
