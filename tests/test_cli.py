@@ -38,7 +38,9 @@ def test_estimate_tells_the_sensor_offsets_and_the_time_at_rest(tmp_path, capsys
     capsys.readouterr()
     assert main(["estimate", str(log), "--out", str(tmp_path / "est.parquet")]) == 0
     out = capsys.readouterr().out
-    assert "sensor offsets at the end: yaw_rate" in out and "rad/s" in out
+    offsets = next(line for line in out.splitlines()
+                   if line.startswith("sensor offsets at the end:"))
+    assert "yaw_rate" in offsets and "steer" in offsets and "rad/s" in offsets
     assert "at rest for" in out
 
 

@@ -137,7 +137,7 @@ def estimate_one(log_path: str | Path, out: str | Path, vehicle: Vehicle | str |
     # car stood still, where the yaw gyro's offset is read directly
     biases = result.info.get("sensor_biases") or {}
     if biases:
-        summary["sensor_offsets"] = {name: [float(v), float(sd)]
+        summary["sensor_offsets"] = {name: [float(f"{v:.4g}"), float(f"{sd:.2g}")]
                                      for name, (v, sd) in biases.items()}
     if result.info.get("standstill_seconds"):
         summary["standstill_s"] = round(float(result.info["standstill_seconds"]), 2)

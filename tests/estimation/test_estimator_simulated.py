@@ -107,8 +107,8 @@ def test_a_stop_calibrates_the_yaw_gyro(cars, offset):
     on = estimate(log, nominal)
     off = estimate(log, nominal, tuning=EstimatorTuning(standstill_time=0.0))
     rest_time = float(np.sum(np.abs(log["true_vx"].to_numpy()) < 0.05) * 0.01)
-    # each of the three rests counts from within a second of the stop
-    assert rest_time - 3.0 < on.info["standstill_seconds"] <= rest_time
+    # each of the three rests counts from within 0.85 s of the car falling below 0.05 m/s
+    assert rest_time - 2.5 < on.info["standstill_seconds"] <= rest_time
     assert off.info["standstill_seconds"] == 0.0
     value, sigma = on.info["sensor_biases"]["bias_yaw_rate"]
     assert abs(value - (true_offset + offset)) < 0.001
@@ -120,6 +120,33 @@ def test_a_stop_calibrates_the_yaw_gyro(cars, offset):
 
     assert sideslip_rms(on) < 0.1
     assert sideslip_rms(off) > 1.0
+
+
+def test_the_standstill_update_runs_only_at_rest(cars):
+    """Sample by sample (the streaming estimator): the standstill update runs only where the
+    car is at rest or has just begun to pull away, also when every speed sensor drops out
+    across a pull-away (the dropout ends the time at rest); never with the paper's sensors
+    (no wheel speeds)."""
+    from gripwatch.estimation.estimator import K_STILL_TOTAL, Estimator
+
+    nominal, truth = cars
+    log = simulation.simulate("start-stop", mu=0.8, vehicle=truth, seed=3)
+    speed_cols = ["speed"] + [f"omega_{w}" for w in WHEELS]
+    pull_away = log.index[(log["t"] > 2.0) & (log["t"] < 6.0)]
+    log.loc[pull_away, speed_cols] = np.nan  # the first pull-away is at 3 s
+    est = Estimator(nominal, columns=list(log.columns))
+    ran = []
+    for sample in log.to_dict("records"):
+        before = est.clock[K_STILL_TOTAL]
+        est.step(sample)
+        ran.append(est.clock[K_STILL_TOTAL] > before)
+    ran = np.array(ran)
+    assert ran.sum() > 300
+    # (the low-pass lets it run on for about 70 ms as the car pulls away: below 0.05 m/s)
+    assert (np.abs(log["true_vx"].to_numpy()[ran]) < 0.05).all()
+    assert not ran[(log["t"] > 2.0).to_numpy() & (log["t"] < 6.0).to_numpy()].any()
+    paper = estimate(log, nominal, sensors="paper")
+    assert paper.info["standstill_seconds"] == 0.0
 
 
 def test_state_force_and_load_errors(run, cars):

@@ -152,7 +152,8 @@ def _jacobian_pattern() -> np.ndarray:
 
 
 def make_workspace() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Preallocated workspace ``ws`` for :func:`predict` and :func:`update`.
+    """Preallocated workspace ``ws`` for :func:`predict`, :func:`update` and
+    :func:`state_update`.
 
     A tuple (float (3, N, N), float (4, N), int64 (...)). The int part carries the sparsity
     pattern of A and the per-measurement counters of consecutive gate rejections: use one
@@ -1000,6 +1001,13 @@ def state_update(x, P, j, z, r, var_bounds, ws):
     Joseph form, as :func:`update` (``P + K T' - b K'``, ``b = P e_j``, ``T = (P_jj + r) K -
     b``), then P symmetrised exactly and its diagonal bounded. For what is known without a
     sensor: a car at rest neither yaws nor slides (the estimator's standstill update).
+
+    Args:
+        x, P: state and covariance (in place).
+        j: index of the state measured (:class:`S`); z: its value; r: the variance of that
+            value (> 0).
+        var_bounds: (2, N) variance bounds; ws: workspace from :func:`make_workspace` (its
+            vector rows 1 and 2 are scratch here).
     """
     mats, vecs, iwork = ws
     n = x.shape[0]

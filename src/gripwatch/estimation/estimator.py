@@ -110,8 +110,14 @@ Z_SPEED = int(pm.Z.SPEED)
 Z_YAW_RATE = int(pm.Z.YAW_RATE)
 STANDSTILL_FILTER_TIME = 0.1
 """s, low-pass of the speed sensors for the standstill check: the simulator's sensor noise
-(0.05 m/s, 0.05 rad/s at 100 Hz) comes down to 0.011, a fifth of the thresholds, and a stop
-at 2.5 m/s^2 reads as at rest 0.16 s after it (then standstill_time)."""
+(0.05 m/s, 0.05 rad/s at 100 Hz) comes down to 0.011, a fifth of the thresholds. With
+``standstill_time`` on top, the start-stop drive's stops count as at rest 0.8-1.0 s after
+the car falls below 0.05 m/s (about 0.5 s after it stops)."""
+_STILL_UNKNOWN = 1e9  # a low-pass of the standstill check not yet started: reads as moving
+EFFECTIVE_RADIUS_SHARE = 1.0 / 3.0
+"""Share of the tire's vertical deflection by which the effective rolling radius falls
+short of the unloaded one, R_e ~ R_0 - (R_0 - R_loaded) / 3 (the contact patch's
+sin(theta)/theta; Jazar, Vehicle Dynamics: Theory and Application)."""
 _PRIOR_REFERENCE_INTERVAL = pm.PRIOR_REFERENCE_INTERVAL
 Z_AX = int(pm.Z.AX)
 U_DRIVE = int(pm.U.DRIVE_TORQUE_FL)
@@ -175,11 +181,12 @@ class EstimatorTuning:
             ``radius_XX`` columns report that radius once the wheel has rolled free (before,
             the filter's), with this one-sigma and the load's effect on it.
         radius_learn_time: s, free rolling a wheel must have been seen for before its
-            free-rolling radius counts as learnt (one-sigma ``radius_std``); until then the
-            slips take the effective rolling radius of the vehicle file (its
-            ``effective_rolling_radius``, else ``R0 - (R0 - R_loaded) / 3``, the contact
-            patch's geometry: Jazar, Vehicle Dynamics: Theory and Application) with the
-            relative one-sigma ``radius_prior_rel_std``. (The filter's radius state is not a
+            free-rolling radius counts as learnt (one-sigma ``radius_std``; before, the
+            relative one-sigma ``radius_prior_rel_std``; at most ``radius_time_constant``).
+            Until the wheel first rolls free its slips take the effective rolling radius of
+            the vehicle file (its ``effective_rolling_radius``, else ``R0 - (R0 - R_loaded)
+            / 3``: :data:`EFFECTIVE_RADIUS_SHARE`), then the running mean of its
+            free-rolling radius. (The filter's radius state is not a
             prior for them: it starts at the loaded radius, 3.6 % short of the effective one
             on the Table 1 car, and under drive or braking trades off against the slip; a
             drive that started from rest and pulled away read its driven wheels' slip as
@@ -200,7 +207,12 @@ class EstimatorTuning:
             rate of 0.016 rad/s while parked, and once moving drifted to 27 deg of
             sideslip.) ``standstill_time = 0``: off.
             Creeping at full lock within the wheel-speed threshold (0.018 m/s on the Table 1
-            car) is a yaw rate of at most 0.004 rad/s.
+            car) is a yaw rate of at most 0.004 rad/s. It needs the wheel speeds (off with
+            the paper's sensors: a speed sensor alone does not tell a creep from rest) and
+            trusts them: wheel-speed sensors that read 0 while the car creeps (passive ones
+            below 1-3 km/h) and a speed derived from them would pass a creep for rest, and a
+            creep at 0.3 m/s at full lock yaws at 0.05 rad/s. A dropout of any speed sensor
+            used ends the time at rest.
         force_lag: s, lag of the filtered force behind the slip in a transient; the force
             rate times it is added to the force's one-sigma for the peak-friction update.
         load_split: share each axle's estimated lateral force between its wheels in
@@ -437,41 +449,58 @@ def _brush_axle_share(total, c_l, c_r, f_l, f_r, slip):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def _slip_radius_var(radius_free, i, cfg):
+    """m^2, the variance of the radius wheel i's slips take (``radius_learn_time``)."""
+    if radius_free[1, i] >= cfg[C_RADIUS_LEARNT]:
+        return cfg[C_RADIUS_STD] ** 2
+    return (cfg[C_RADIUS_PRIOR_STD] * radius_free[0, i]) ** 2
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _effective_radius_prior(p, static_load):
     """m, a wheel's free-rolling radius before it is learnt: the vehicle file's effective
     rolling radius, else R0 - (R0 - R_loaded) / 3 at the static load (see
     ``EstimatorTuning.radius_learn_time``)."""
     if p[P.EFFECTIVE_RADIUS] > 0.0:
         return p[P.EFFECTIVE_RADIUS]
-    return p[P.UNLOADED_RADIUS] - static_load / (3.0 * p[P.TIRE_STIFFNESS])
+    return p[P.UNLOADED_RADIUS] - EFFECTIVE_RADIUS_SHARE * static_load / p[P.TIRE_STIFFNESS]
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _at_rest(k, z, z_valid, x, dt, cfg, clock):
     """Whether the car has been at rest for ``standstill_time`` (EstimatorTuning): the speed
     sensor and each wheel-speed sensor used, low-passed over STANDSTILL_FILTER_TIME, near
-    zero, and the filter's v_x too. Updates the low-passes and the time at rest in
-    ``clock``."""
+    zero, and the filter's v_x too; never without wheel speeds. A dropout of a speed sensor
+    used restarts the count. Updates the low-passes and the time at rest in ``clock``."""
     if dt <= 0.0:
-        clock[K_STILL_SPEED] = 0.0 if math.isnan(z[k, Z_SPEED]) else z[k, Z_SPEED]
+        # the log's first sample or a restart: from "moving" until the sensors say otherwise
+        clock[K_STILL_SPEED] = _STILL_UNKNOWN
         for i in range(4):
-            om = z[k, Z_OMEGA + i]
-            clock[K_STILL_OMEGA + i] = 0.0 if math.isnan(om) else om
+            clock[K_STILL_OMEGA + i] = _STILL_UNKNOWN
         clock[K_STILL_TIME] = 0.0
         return False
     a = 1.0 - math.exp(-dt / STANDSTILL_FILTER_TIME)
     still = abs(x[S.VX]) < 2.0 * cfg[C_STILL_SPEED]
+    wheels = 0
     if z_valid[Z_SPEED]:
         v = z[k, Z_SPEED]
-        if not math.isnan(v):
-            clock[K_STILL_SPEED] += a * (v - clock[K_STILL_SPEED])
-        still = still and abs(clock[K_STILL_SPEED]) < cfg[C_STILL_SPEED]
+        if math.isnan(v):
+            still = False
+        else:
+            clock[K_STILL_SPEED] = v if clock[K_STILL_SPEED] == _STILL_UNKNOWN else (
+                clock[K_STILL_SPEED] + a * (v - clock[K_STILL_SPEED]))
+            still = still and abs(clock[K_STILL_SPEED]) < cfg[C_STILL_SPEED]
     for i in range(4):
         if z_valid[Z_OMEGA + i]:
+            wheels += 1
             om = z[k, Z_OMEGA + i]
-            if not math.isnan(om):
-                clock[K_STILL_OMEGA + i] += a * (om - clock[K_STILL_OMEGA + i])
-            still = still and abs(clock[K_STILL_OMEGA + i]) < cfg[C_STILL_OMEGA]
+            if math.isnan(om):
+                still = False
+            else:
+                j = K_STILL_OMEGA + i
+                clock[j] = om if clock[j] == _STILL_UNKNOWN else clock[j] + a * (om - clock[j])
+                still = still and abs(clock[j]) < cfg[C_STILL_OMEGA]
+    still = still and wheels >= 2
     clock[K_STILL_TIME] = clock[K_STILL_TIME] + dt if still else 0.0
     return clock[K_STILL_TIME] >= cfg[C_STILL_TIME]
 
@@ -536,23 +565,32 @@ def run_kernel(
                                    - (uk[0] - u_prev[0]) * (tau / dt) * (1.0 - a))
             else:
                 p[P.SLIP_STEER] = uk[0]
+        gyro_taken = math.nan
         if cfg[C_STILL_TIME] > 0.0 and _at_rest(k, z, z_valid, x, dt, cfg, clock):
             # at rest: no yaw, no sideslip velocity (EstimatorTuning.standstill_time); before
-            # the sensors' update, so that the gyro's reading is taken as its offset
-            ekf.state_update(x, cov, S.YAW_RATE, 0.0, cfg[C_STILL_YAW_STD] ** 2, var_bounds,
-                             ws)
-            ekf.state_update(x, cov, S.VY, 0.0, cfg[C_STILL_VY_STD] ** 2, var_bounds, ws)
-            # and the yaw gyro reads its offset, with its own noise (the filter's gyro row
-            # carries model error as well, five times the sensor's, and would take minutes)
-            # and what is left of the yaw rate's uncertainty
+            # the sensors' update, so that the gyro's reading is taken as its offset. Each
+            # variance scales as 0.01 s over the interval, as the tire priors' do: the same
+            # information per second at any log rate.
+            scale = _PRIOR_REFERENCE_INTERVAL / dt
+            ekf.state_update(x, cov, S.YAW_RATE, 0.0, scale * cfg[C_STILL_YAW_STD] ** 2,
+                             var_bounds, ws)
+            ekf.state_update(x, cov, S.VY, 0.0, scale * cfg[C_STILL_VY_STD] ** 2,
+                             var_bounds, ws)
+            # and the yaw gyro reads its offset, with its own noise and what is left of the
+            # yaw rate's variance (the filter's gyro row, which carries model error as well,
+            # five times the sensor's, would take minutes; it skips this sample)
             gyro = z[k, Z_YAW_RATE]
             if z_valid[Z_YAW_RATE] and not math.isnan(gyro):
                 ekf.state_update(x, cov, S.BIAS_YAW_RATE, gyro - x[S.YAW_RATE],
-                                 cfg[C_STILL_GYRO_STD] ** 2 + cov[S.YAW_RATE, S.YAW_RATE],
-                                 var_bounds, ws)
+                                 scale * cfg[C_STILL_GYRO_STD] ** 2
+                                 + cov[S.YAW_RATE, S.YAW_RATE], var_bounds, ws)
+                gyro_taken = gyro
+                z[k, Z_YAW_RATE] = math.nan
             clock[K_STILL_TOTAL] += dt
         nis, n_used = ekf.update(x, cov, z[k], z_valid, uk, p, r_diag, gate, var_bounds,
                                  ws, status)
+        if not math.isnan(gyro_taken):
+            z[k, Z_YAW_RATE] = gyro_taken
         for j in range(uk.shape[0]):
             u_prev[j] = uk[j]
         for m in range(N_MEAS):
@@ -630,13 +668,9 @@ def run_kernel(
                     radius_free[1, i] = min(radius_free[1, i] + dt, cfg[C_RADIUS_TAU])
                     a = dt / radius_free[1, i]
                     radius_free[0, i] += a * (vxw / om_meas - radius_free[0, i])
-            if radius_free[1, i] >= cfg[C_RADIUS_LEARNT]:
-                rad_var = cfg[C_RADIUS_STD] ** 2
-            else:
-                rad_var = (cfg[C_RADIUS_PRIOR_STD] * radius_free[0, i]) ** 2
             sx, sy, vsx, vsy, vxw = _wheel_slip(
                 i, x, cov, tire_steer, p, z[k, Z_OMEGA + i], r_diag[Z_OMEGA + i],
-                radius_free[0, i], rad_var)
+                radius_free[0, i], _slip_radius_var(radius_free, i, cfg))
             wheel_slip[0, i] = sx
             wheel_slip[1, i] = sy
             wheel_slip[2, i] = vsx
@@ -818,9 +852,10 @@ def run_kernel(
                 # third of the tire's deflection, R_e ~ R_0 - (R_0 - R_loaded) / 3 (the
                 # contact patch's sin(theta)/theta; Jazar, Vehicle Dynamics: Theory and
                 # Application), which its one-sigma takes in
-                dr = (fz[i] - p_loads[P.FZ0_FL + i]) / (3.0 * p[P.TIRE_STIFFNESS])
+                dr = EFFECTIVE_RADIUS_SHARE * (fz[i] - p_loads[P.FZ0_FL + i]) / p[
+                    P.TIRE_STIFFNESS]
                 out_x[S.RADIUS_FL + i, k] = radius_free[0, i]
-                out_var[S.RADIUS_FL + i, k] = cfg[C_RADIUS_STD] ** 2 + dr * dr
+                out_var[S.RADIUS_FL + i, k] = _slip_radius_var(radius_free, i, cfg) + dr * dr
         vx = x[S.VX]
         vy = x[S.VY]
         v2 = vx * vx + vy * vy
@@ -1051,6 +1086,17 @@ class Estimator:
         mass_observable = bool(
             self.z_valid[pm.Z.OMEGA_FL:pm.Z.OMEGA_RR + 1].all()
             and self.u_mask[pm.U.DRIVE_TORQUE_FL:pm.U.BRAKE_TORQUE_RR + 1].all())
+        if not 0.0 <= tun.radius_learn_time <= tun.radius_time_constant:
+            raise ValueError("radius_learn_time must be within [0, radius_time_constant] (the "
+                             f"free-rolling time counted stops there), got "
+                             f"{tun.radius_learn_time!r}")
+        for name in ("radius_prior_rel_std", "standstill_speed", "standstill_wheel_speed",
+                     "standstill_yaw_rate_std", "standstill_vy_std", "standstill_gyro_std"):
+            if not getattr(tun, name) > 0.0:
+                raise ValueError(f"{name} must be positive, got {getattr(tun, name)!r}")
+        if not tun.standstill_time >= 0.0:
+            raise ValueError(f"standstill_time must be >= 0 (0: off), got "
+                             f"{tun.standstill_time!r}")
         if tun.mass_estimation not in MASS_MODES:
             raise ValueError(f"mass_estimation must be one of {sorted(MASS_MODES)}, "
                              f"got {tun.mass_estimation!r}")

@@ -252,9 +252,10 @@ def start_stop(road: Road, speed: float = 50 / 3.6, acceleration: float = 2.0,
                cruise: float = 10.0, cycles: int = 2, onset: float = 0.5,
                wheelbase: float = 3.048, understeer_gradient: float = 0.004) -> Scenario:
     """Wait, pull away, cruise through a curve, stop; ``cycles`` times, then a last wait."""
-    if cycles < 1 or speed <= 0 or acceleration <= 0 or deceleration <= 0 or onset < 0:
-        raise ValueError("start-stop needs cycles >= 1, positive speed, acceleration and "
-                         "deceleration, and onset >= 0")
+    if (cycles < 1 or speed <= 0 or acceleration <= 0 or deceleration <= 0 or onset < 0
+            or wait < 0 or cruise < 0 or curve_radius <= 0):
+        raise ValueError("start-stop needs cycles >= 1; positive speed, acceleration, "
+                         "deceleration and curve_radius; onset, wait and cruise >= 0")
     launch = speed / acceleration + onset  # the onsets' half-ramps cost onset / 2 each
     stop = speed / deceleration + onset
     cycle = wait + launch + cruise + stop
