@@ -122,6 +122,30 @@ def test_a_stop_calibrates_the_yaw_gyro(cars, offset):
     assert sideslip_rms(off) > 1.0
 
 
+def test_a_stop_reads_the_body_rate_gyros_offsets_as_far_as_their_prior_lets_it(cars):
+    """Roll- and pitch-rate gyros 0.005 rad/s off (50 times the filter's prior of 1e-4):
+    at rest (after twice standstill_time, the body settled) their readings move the offsets
+    towards the truth and the roll error comes down; the tight prior keeps them from going
+    all the way (README: a wider prior is the remedy, at a price on clean logs)."""
+    from gripwatch.estimation.estimator import EstimatorTuning
+
+    nominal, truth = cars
+    log = simulation.simulate("start-stop", mu=0.8, vehicle=truth, seed=7)
+    log["roll_rate"] += 0.005
+    log["pitch_rate"] += 0.005
+    on = estimate(log, nominal)
+    off = estimate(log, nominal, tuning=EstimatorTuning(standstill_time=0.0))
+
+    def roll_rms(result):
+        return float(np.sqrt(np.mean((result.frame["roll"] - log["true_roll"]) ** 2)))
+
+    for name in ("bias_roll_rate", "bias_pitch_rate"):
+        # measured 0.0024 / 0.0021 against 0.0017 / 0.0016 without (truth 0.0056 / 0.0054)
+        assert (on.info["sensor_biases"][name][0]
+                > off.info["sensor_biases"][name][0] + 0.0003), name
+    assert roll_rms(on) < 0.9 * roll_rms(off)  # measured 0.86 against 1.05 deg
+
+
 def test_the_standstill_update_runs_only_at_rest(cars):
     """Sample by sample (the streaming estimator): the standstill update runs only where the
     car is at rest or has just begun to pull away, also when every speed sensor drops out

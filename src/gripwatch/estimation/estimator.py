@@ -108,6 +108,8 @@ N_CFG = 26
 Z_OMEGA = int(pm.Z.OMEGA_FL)
 Z_SPEED = int(pm.Z.SPEED)
 Z_YAW_RATE = int(pm.Z.YAW_RATE)
+Z_ROLL_RATE = int(pm.Z.ROLL_RATE)
+Z_PITCH_RATE = int(pm.Z.PITCH_RATE)
 STANDSTILL_FILTER_TIME = 0.1
 """s, low-pass of the speed sensors for the standstill check: the simulator's sensor noise
 (0.05 m/s, 0.05 rad/s at 100 Hz) comes down to 0.011, a fifth of the thresholds. With
@@ -203,9 +205,12 @@ class EstimatorTuning:
             car whose wheels do not turn neither yaws nor slides, so the yaw gyro's reading
             is its offset (taken with ``standstill_gyro_std``, rad/s, a yaw-rate sensor's
             white noise at 100 Hz) and is read off at every stop, as an ESC calibrates its
-            gyro. (Without it a log starting at rest with a gyro 0.02 rad/s off kept a yaw
-            rate of 0.016 rad/s while parked, and once moving drifted to 27 deg of
-            sideslip.) ``standstill_time = 0``: off.
+            gyro; after twice ``standstill_time`` at rest (the body has settled) the roll-
+            and pitch-rate gyros' too, with roll and pitch rate = 0 (same one-sigma).
+            (Without it a log starting at rest with a gyro 0.02 rad/s off kept a yaw rate of
+            0.016 rad/s while parked, and once moving drifted to 27 deg of sideslip; roll-
+            and pitch-rate gyros 0.005 rad/s off put the roll 1.1 deg off.)
+            ``standstill_time = 0``: off.
             Creeping at full lock within the wheel-speed threshold (0.018 m/s on the Table 1
             car) is a yaw rate of at most 0.004 rad/s. It needs the wheel speeds (off with
             the paper's sensors: a speed sensor alone does not tell a creep from rest) and
@@ -506,6 +511,27 @@ def _at_rest(k, z, z_valid, x, dt, cfg, clock):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def _gyro_at_rest(k, z, z_valid, x, cov, row, rate, bias, scale, cfg, var_bounds, ws):
+    """At rest: the rate state ``rate`` is 0 and gyro row ``row`` reads its offset ``bias``.
+
+    The rate is pinned (one-sigma ``standstill_yaw_rate_std``), then the offset takes the
+    reading with the gyro's own noise (``standstill_gyro_std``) and what is left of the rate's
+    variance; both variances scale by ``scale`` (0.01 s over the interval). The filter's row
+    for that gyro, which carries model error as well (five times the sensor's noise, so the
+    offset would take minutes), skips the sample: it is set to NaN here and its value
+    returned for the caller to put back after the update (NaN: nothing taken).
+    """
+    ekf.state_update(x, cov, rate, 0.0, scale * cfg[C_STILL_YAW_STD] ** 2, var_bounds, ws)
+    reading = z[k, row]
+    if not z_valid[row] or math.isnan(reading):
+        return math.nan
+    ekf.state_update(x, cov, bias, reading - x[rate],
+                     scale * cfg[C_STILL_GYRO_STD] ** 2 + cov[rate, rate], var_bounds, ws)
+    z[k, row] = math.nan
+    return reading
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def run_kernel(
     k0, k1, t, z, u, z_valid,
     x, cov, p, q, r_diag, gate, var_bounds, ws, status, u_prev,
@@ -565,32 +591,33 @@ def run_kernel(
                                    - (uk[0] - u_prev[0]) * (tau / dt) * (1.0 - a))
             else:
                 p[P.SLIP_STEER] = uk[0]
-        gyro_taken = math.nan
+        taken_yaw = taken_roll = taken_pitch = math.nan
         if cfg[C_STILL_TIME] > 0.0 and _at_rest(k, z, z_valid, x, dt, cfg, clock):
             # at rest: no yaw, no sideslip velocity (EstimatorTuning.standstill_time); before
-            # the sensors' update, so that the gyro's reading is taken as its offset. Each
-            # variance scales as 0.01 s over the interval, as the tire priors' do: the same
-            # information per second at any log rate.
+            # the sensors' update, so that each gyro's reading is taken as its offset
             scale = _PRIOR_REFERENCE_INTERVAL / dt
-            ekf.state_update(x, cov, S.YAW_RATE, 0.0, scale * cfg[C_STILL_YAW_STD] ** 2,
-                             var_bounds, ws)
             ekf.state_update(x, cov, S.VY, 0.0, scale * cfg[C_STILL_VY_STD] ** 2,
                              var_bounds, ws)
-            # and the yaw gyro reads its offset, with its own noise and what is left of the
-            # yaw rate's variance (the filter's gyro row, which carries model error as well,
-            # five times the sensor's, would take minutes; it skips this sample)
-            gyro = z[k, Z_YAW_RATE]
-            if z_valid[Z_YAW_RATE] and not math.isnan(gyro):
-                ekf.state_update(x, cov, S.BIAS_YAW_RATE, gyro - x[S.YAW_RATE],
-                                 scale * cfg[C_STILL_GYRO_STD] ** 2
-                                 + cov[S.YAW_RATE, S.YAW_RATE], var_bounds, ws)
-                gyro_taken = gyro
-                z[k, Z_YAW_RATE] = math.nan
+            taken_yaw = _gyro_at_rest(k, z, z_valid, x, cov, Z_YAW_RATE, S.YAW_RATE,
+                                      S.BIAS_YAW_RATE, scale, cfg, var_bounds, ws)
+            # the body's pitch and roll settle after the stop (0.2 mrad/s of pitch rate 0.8 s
+            # after the start-stop drive's stops, 0.01 mrad/s after 1.5 s): their gyros later
+            if clock[K_STILL_TIME] >= 2.0 * cfg[C_STILL_TIME]:
+                taken_roll = _gyro_at_rest(k, z, z_valid, x, cov, Z_ROLL_RATE, S.ROLL_RATE,
+                                           S.BIAS_ROLL_RATE, scale, cfg, var_bounds, ws)
+                taken_pitch = _gyro_at_rest(k, z, z_valid, x, cov, Z_PITCH_RATE,
+                                            S.PITCH_RATE, S.BIAS_PITCH_RATE, scale, cfg,
+                                            var_bounds, ws)
             clock[K_STILL_TOTAL] += dt
         nis, n_used = ekf.update(x, cov, z[k], z_valid, uk, p, r_diag, gate, var_bounds,
                                  ws, status)
-        if not math.isnan(gyro_taken):
-            z[k, Z_YAW_RATE] = gyro_taken
+        # the gyros' rows skipped the samples taken as their offsets (_gyro_at_rest)
+        if not math.isnan(taken_yaw):
+            z[k, Z_YAW_RATE] = taken_yaw
+        if not math.isnan(taken_roll):
+            z[k, Z_ROLL_RATE] = taken_roll
+        if not math.isnan(taken_pitch):
+            z[k, Z_PITCH_RATE] = taken_pitch
         for j in range(uk.shape[0]):
             u_prev[j] = uk[j]
         for m in range(N_MEAS):
