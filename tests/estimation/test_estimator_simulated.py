@@ -75,7 +75,7 @@ def test_gentle_driving_is_never_a_confident_wrong_mu(run, mu):
 def test_a_drive_from_rest_reads_its_slips_and_no_wrong_friction(run):
     """A log that starts at rest: until a wheel has rolled free, its slip takes the effective
     rolling radius of the vehicle file, not the filter's loaded-radius state (which read the
-    pulling-away front wheels' slip 0.036 low, and a dry road then as 1.12 +- 0.09, outside
+    pulling-away front wheels' slip 0.036 low, and a dry road then as 1.11 +- 0.09, outside
     its band 42 % of the time)."""
     log, est, _ = run("start-stop", 0.8)
     t = log["t"].to_numpy()
