@@ -560,3 +560,14 @@ def test_the_sensor_biases_reported_are_those_of_the_sensors_used(ramp):
     assert set(paper) == {"bias_yaw_rate", "bias_ax", "bias_ay", "bias_steer"}
     value, sigma = paper["bias_steer"]
     assert 0.0 < sigma <= FilterTuning().p0["bias_steer"] and abs(value) < 3.0 * sigma
+
+
+@pytest.mark.parametrize("field, value", [("radius_learn_time", 5.0),
+                                          ("radius_prior_rel_std", 0.0),
+                                          ("standstill_time", -1.0),
+                                          ("standstill_gyro_std", -0.003)])
+def test_impossible_standstill_and_radius_tuning_is_refused_by_name(field, value):
+    from gripwatch.estimation.estimator import EstimatorTuning
+
+    with pytest.raises(ValueError, match=field):
+        Estimator(load_vehicle(), tuning=EstimatorTuning(**{field: value}))
