@@ -1006,25 +1006,26 @@ def state_update(x, P, j, z, r, var_bounds, ws):
         x, P: state and covariance (in place).
         j: index of the state measured (:class:`S`); z: its value; r: the variance of that
             value (> 0).
-        var_bounds: (2, N) variance bounds; ws: workspace from :func:`make_workspace` (its
-            vector rows 1 and 2 are scratch here).
+        var_bounds: (2, N) variance bounds; ws: workspace from :func:`make_workspace` (the
+            first pending row's vectors are scratch here).
     """
     mats, vecs, iwork = ws
     n = x.shape[0]
-    b = vecs[1]
-    kg = vecs[2]
     total = P[j, j] + r
     if not total > 0.0:
         return
     nu = z - x[j]
+    # one pending row of update()'s Joseph form: its (K, T, b) in the workspace, applied to
+    # the upper triangle, mirrored
     for c in range(n):
-        b[c] = P[c, j]
-        kg[c] = b[c] / total
+        b = P[c, j]
+        kc = b / total
+        vecs[_V_K, c] = kc
+        vecs[_V_T, c] = total * kc - b
+        vecs[_V_B, c] = b
     for c in range(n):
-        x[c] += kg[c] * nu
-    for a in range(n):
-        for c in range(a, n):
-            P[a, c] += kg[a] * (total * kg[c] - b[c]) - b[a] * kg[c]
+        x[c] += vecs[_V_K, c] * nu
+    _apply_pending(P, vecs, 1, True)
     _mirror_upper(P)
     _bound_diagonal(P, var_bounds)
 

@@ -98,6 +98,14 @@ def _smoothstep(s: np.ndarray) -> np.ndarray:
     return s * s * (3.0 - 2.0 * s)
 
 
+def _steer_for_curvature(curvature: np.ndarray, speed: np.ndarray | float, wheelbase: float,
+                         understeer_gradient: float) -> np.ndarray:
+    """rad, the road-wheel angle of a steady turn of ``curvature`` (1/m) at ``speed`` (m/s):
+    the kinematic L / R plus the understeer gradient (rad per m/s^2) times a_y = v^2 / R
+    (Gillespie 1992, eq. 6-15)."""
+    return curvature * (wheelbase + understeer_gradient * np.square(speed))
+
+
 def ramp_steer(road: Road, speed: float = 80 / 3.6, rate: float = math.radians(0.85),
                duration: float = 25.0, start: float = 1.0, max_steer: float = 0.6) -> Scenario:
     t = _grid(duration)
@@ -241,7 +249,7 @@ def benign(road: Road, duration: float = 600.0, wheelbase: float = 3.048,
         s = (t - start) / length
         inside = (s >= 0) & (s <= 1)
         curvature[inside] += sign / radius * np.sin(math.pi * s[inside]) ** 2
-    steer = curvature * (wheelbase + understeer_gradient * speed**2)
+    steer = _steer_for_curvature(curvature, speed, wheelbase, understeer_gradient)
     return _base("benign", duration, 30.0, road,
                  "ten minutes of highway and country-road driving with gentle curves",
                  steer=steer, speed_ref=speed, accel_ref=accel)
@@ -276,7 +284,7 @@ def start_stop(road: Road, speed: float = 50 / 3.6, acceleration: float = 2.0,
         curvature[inside] += (-1) ** c / curve_radius * np.sin(math.pi * s[inside]) ** 2
     speed_ref = np.clip(np.cumsum(accel) * TABLE_DT, 0.0, speed)
     accel = np.where((speed_ref <= 0.0) & (accel < 0.0), 0.0, accel)
-    steer = curvature * (wheelbase + understeer_gradient * speed_ref**2)
+    steer = _steer_for_curvature(curvature, speed_ref, wheelbase, understeer_gradient)
     return _base("start-stop", duration, 0.0, road,
                  f"{cycles} x pull away to {speed * 3.6:.0f} km/h, curve, stop",
                  steer=steer, speed_ref=speed_ref, accel_ref=accel)
