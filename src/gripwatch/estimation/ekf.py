@@ -6,8 +6,10 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
 - Time update: the state by one Euler step of eq. (14); the covariance by the discrete
   ``P = F P F' + Qd`` with ``F = I + A dt`` and ``Qd = diag(q) dt`` (not eq. (13)'s Euler step
   of the continuous Riccati equation, which can lose positive definiteness). ``F P F'`` is
-  formed from the few non-zeros of A (about 100 off the diagonal, of 1521), in two passes of
-  sparse row combinations with a transpose between them; the diagonal of P is then held within
+  formed from the few non-zeros of A (about 100 off the diagonal, of 1600, in 25 of its 40
+  rows) as ``D P D + dt (G D + D G') + dt^2 E G'`` with ``D`` F's diagonal, ``E`` the rest of
+  A and ``G = E P`` (25 rows): about half the arithmetic of F's rows applied twice, the same
+  product to rounding (1e-11 relative after a minute of log); the diagonal of P is then held within
   ``[var_min, var_max]`` (a too-large variance is reduced by scaling its row and column, which
   keeps P positive definite).
 - Measurement update: one scalar measurement at a time, each with its own sparse Jacobian row
@@ -39,18 +41,23 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
 - Dropouts: a NaN in ``z`` skips that measurement.
 
 Speed (benchmarks/run.py): about 8.6 us per 100 Hz sample on an Intel Xeon (3.6 predict +
-4.8 update), 11.6-12.2 on an AMD EPYC (there 5.3 predict, whose two sparse passes take 1.6
-each and the transpose 0.5, timed apart, and 6.0 update). The update's scalar rows are
-applied to P four at a time (``_apply_pending``: their Joseph terms held as (K, T, b) and
-each later row's ``P h'`` corrected for the pending ones), one pass over P per group; the
-last group forms only the upper triangle, then mirrored. That pass is now compute-bound
-(about 190 ns per row of 38 x 38, before the 39th state). Measured and dropped: loops over a
-triangle with a start index not known to be >= 0 (numba's negative-index test stops their
-vectorisation: slower), a compile-time-constant N in the prediction's row combinations and
-an upper-triangle second pass (both no faster), six rows per pass (no faster per row), and
-BLAS (one GEMM over all rows plus the corrections: no faster at this size), and the upper
-triangle for every group with ``P h'`` read from it (13.0 against 12.2 us: the column reads
-are strided).
+4.8 update, with F's rows applied twice), 11.6-12.2 on an AMD EPYC (there 5.3 predict, whose
+two sparse passes took 1.6 each and the transpose 0.5, timed apart, and 6.0 update). On the
+EPYC the prediction as ``D P D + ...`` takes 5.3-5.4 us against 5.9 for the two passes,
+timed alternately (the Jacobian 0.6, ``G`` 0.8, the scatter into P's 25 columns 0.8).
+The update's scalar rows are applied to P four at a time (``_apply_pending``: their Joseph
+terms held as (K, T, b) and each later row's ``P h'`` corrected for the pending ones), one
+pass over P per group; the last group forms only the upper triangle, then mirrored. That
+pass is now compute-bound (about 190 ns per row of 38 x 38, before the 39th state). Measured
+and dropped: loops over a triangle with a start index not known to be >= 0 (numba's
+negative-index test stops their vectorisation: slower), a compile-time-constant N in the
+prediction's row combinations and an upper-triangle second pass (both no faster), six rows
+per pass (no faster per row), BLAS (one GEMM over all rows plus the corrections: no faster
+at this size), the upper triangle for every group with ``P h'`` read from it (13.0 against
+12.2 us: the column reads are strided), and every row of an update held pending to one pass
+over the upper triangle at its end, ``P h'`` read from the rows of the P it started from
+(6.6-6.8 us against 5.7-5.9: each row's corrections for the rows before it cost more than
+the passes saved).
 
 All kernels work in place on preallocated arrays (:func:`make_workspace`) and allocate nothing
 per step. ``predict_numpy`` / ``update_numpy`` do the same arithmetic with dense numpy
@@ -124,15 +131,18 @@ _V_K = 4  # workspace vector rows: gains, T = total K - b, and b of the pending 
 _V_T = _V_K + _GROUP
 _V_B = _V_T + _GROUP
 _N_VECS = _V_B + _GROUP
-# Workspace: (matrices (3, N, N): A, F P, (F P)'; vectors (_N_VECS, N): xdot, b, K, row
-# values, then the pending rows' K, T, b;
-# ints: CSR pattern of A, measurement-row indices, consecutive-rejection counters).
+# Workspace: (matrices (4, N, N): A, G = E P, D G' dt, E G' dt^2 (see predict);
+# vectors (_N_VECS, N): xdot, b (F's diagonal in predict), K, row values, then the pending
+# rows' K, T, b; ints: CSR pattern of A, measurement-row indices, consecutive-rejection
+# counters, the update counter, A's rows with off-diagonal terms).
 _I_PTR = 0
 _I_COL = N_STATES + 1
 _I_IDX = _I_COL + N_STATES * N_STATES
 _I_REJ = _I_IDX + 16
 _I_STEP = _I_REJ + N_MEAS  # update counter: the tire priors alternate between the axles
-_I_SIZE = _I_STEP + 1
+_I_NROWS = _I_STEP + 1  # how many rows of A have off-diagonal non-zeros
+_I_ROWS = _I_NROWS + 1  # which rows
+_I_SIZE = _I_ROWS + N_STATES
 
 
 def _jacobian_pattern() -> np.ndarray:
@@ -155,11 +165,11 @@ def make_workspace() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Preallocated workspace ``ws`` for :func:`predict`, :func:`update` and
     :func:`state_update`.
 
-    A tuple (float (3, N, N), float (4, N), int64 (...)). The int part carries the sparsity
+    A tuple (float (4, N, N), float (_N_VECS, N), int64 (...)). The int part carries the sparsity
     pattern of A and the per-measurement counters of consecutive gate rejections: use one
     workspace per filter (it holds a little filter state).
     """
-    mats = np.zeros((3, N_STATES, N_STATES))
+    mats = np.zeros((4, N_STATES, N_STATES))
     vecs = np.zeros((_N_VECS, N_STATES))
     iwork = np.zeros(_I_SIZE, dtype=np.int64)
     mask = _jacobian_pattern()
@@ -171,6 +181,9 @@ def make_workspace() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             iwork[_I_COL + nnz] = j
             nnz += 1
     iwork[_I_PTR + N_STATES] = nnz
+    rows = np.flatnonzero(mask.any(axis=1))
+    iwork[_I_NROWS] = rows.size
+    iwork[_I_ROWS:_I_ROWS + rows.size] = rows
     return mats, vecs, iwork
 
 
@@ -191,48 +204,36 @@ def rejection_counts(ws) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
-def _sparse_row_combination(a, src, dst, i, diag, dt, iwork):
-    """dst[i] = (1 + dt a[i, i]) src[i] + dt sum_{j in pattern(i)} a[i, j] src[j].
-
-    The non-zeros are taken four at a time so that each pass over the row does four
-    multiply-adds per load and store of dst (the rows are short: N = 40).
-    """
+def _sparse_rows_times(a, src, dst, iwork):
+    """dst[r] = dt-free sum_{j in pattern(i_r)} a[i_r, j] src[j] for the r-th row i_r of A
+    with off-diagonal non-zeros (``_I_ROWS``); the non-zeros four at a time, so that each pass
+    over a row does four multiply-adds per load and store of dst."""
     n = src.shape[1]
-    d = 1.0 + a[i, diag] * dt
-    start = iwork[_I_PTR + i]
-    stop = iwork[_I_PTR + i + 1]
-    kk = start
-    if stop - start >= 3:
-        j1 = iwork[_I_COL + kk]
-        j2 = iwork[_I_COL + kk + 1]
-        j3 = iwork[_I_COL + kk + 2]
-        a1 = a[i, j1] * dt
-        a2 = a[i, j2] * dt
-        a3 = a[i, j3] * dt
+    for r in range(iwork[_I_NROWS]):
+        i = iwork[_I_ROWS + r]
+        start = iwork[_I_PTR + i]
+        stop = iwork[_I_PTR + i + 1]
         for c in range(n):
-            dst[i, c] = d * src[i, c] + a1 * src[j1, c] + a2 * src[j2, c] + a3 * src[j3, c]
-        kk += 3
-    else:
-        for c in range(n):
-            dst[i, c] = d * src[i, c]
-    while kk + 4 <= stop:
-        j1 = iwork[_I_COL + kk]
-        j2 = iwork[_I_COL + kk + 1]
-        j3 = iwork[_I_COL + kk + 2]
-        j4 = iwork[_I_COL + kk + 3]
-        a1 = a[i, j1] * dt
-        a2 = a[i, j2] * dt
-        a3 = a[i, j3] * dt
-        a4 = a[i, j4] * dt
-        for c in range(n):
-            dst[i, c] += a1 * src[j1, c] + a2 * src[j2, c] + a3 * src[j3, c] + a4 * src[j4, c]
-        kk += 4
-    while kk < stop:
-        j1 = iwork[_I_COL + kk]
-        a1 = a[i, j1] * dt
-        for c in range(n):
-            dst[i, c] += a1 * src[j1, c]
-        kk += 1
+            dst[r, c] = 0.0
+        kk = start
+        while kk + 4 <= stop:
+            j1 = iwork[_I_COL + kk]
+            j2 = iwork[_I_COL + kk + 1]
+            j3 = iwork[_I_COL + kk + 2]
+            j4 = iwork[_I_COL + kk + 3]
+            a1 = a[i, j1]
+            a2 = a[i, j2]
+            a3 = a[i, j3]
+            a4 = a[i, j4]
+            for c in range(n):
+                dst[r, c] += a1 * src[j1, c] + a2 * src[j2, c] + a3 * src[j3, c] + a4 * src[j4, c]
+            kk += 4
+        while kk < stop:
+            j1 = iwork[_I_COL + kk]
+            a1 = a[i, j1]
+            for c in range(n):
+                dst[r, c] += a1 * src[j1, c]
+            kk += 1
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
@@ -252,7 +253,9 @@ def predict(x, P, u, p, q, dt, var_bounds, ws):
     a = mats[0]
     g = mats[1]
     gt = mats[2]
+    egt = mats[3]
     xdot = vecs[0]
+    d = vecs[1]
     pm.f_into(x, u, p, xdot)
     # Zero only the structural non-zeros (the rest of A stays 0 from the workspace).
     for i in range(n):
@@ -262,17 +265,47 @@ def predict(x, P, u, p, q, dt, var_bounds, ws):
     pm.jacobian_fill(x, u, p, a)
     for i in range(n):
         x[i] += xdot[i] * dt
-    # G = F P, row i: (1 + dt A[i, i]) P[i] + dt sum_{j != i} A[i, j] P[j]
+    # F = D + E dt, D = I + dt diag(A), E the off-diagonal part of A (non-zero in m of the
+    # N rows):  F P F' = D P D + dt (G D + D G') + dt^2 E G',  G = E P  (m x N).
+    # The same product as two passes of F's rows, in about half the arithmetic: only the m
+    # rows of G are formed, and E G' only where E has rows.
+    m = iwork[_I_NROWS]
     for i in range(n):
-        _sparse_row_combination(a, P, g, i, i, dt, iwork)
-    for i in range(n):
+        d[i] = 1.0 + a[i, i] * dt
+    _sparse_rows_times(a, P, g, iwork)
+    for r in range(m):
         for c in range(n):
-            gt[c, i] = g[i, c]
-    # P = F G' = F P F', row k: (1 + dt A[k, k]) G'[k] + dt sum_j A[k, j] G'[j]
+            gt[c, r] = g[r, c] * (dt * d[c])  # D G' dt, N x m: what the columns i_r gain
+    # E G' dt^2 (m x m), gained in the rows i_r of those columns: row r is
+    # sum_k dt a[i_r, k] (G' dt)[k] = sum_k (dt a[i_r, k] / d_k) (D G' dt)[k]
+    for r in range(m):
+        i = iwork[_I_ROWS + r]
+        for s in range(m):
+            egt[r, s] = 0.0
+        for kk in range(iwork[_I_PTR + i], iwork[_I_PTR + i + 1]):
+            j = iwork[_I_COL + kk]
+            aij = a[i, j] * dt / d[j]
+            for s in range(m):
+                egt[r, s] += aij * gt[j, s]
+    for r in range(m):
+        i = iwork[_I_ROWS + r]
+        for s in range(m):
+            gt[i, s] += egt[r, s]
+    # P := D P D plus those columns (a scatter: the columns i_r are not contiguous) ...
+    for c in range(n):
+        dc = d[c]
+        for j in range(n):
+            P[c, j] *= dc * d[j]
+        for s in range(m):
+            P[c, iwork[_I_ROWS + s]] += gt[c, s]
+    # ... plus the rows i_r: G D dt
+    for r in range(m):
+        i = iwork[_I_ROWS + r]
+        for j in range(n):
+            P[i, j] += g[r, j] * (dt * d[j])
     for k in range(n):
-        _sparse_row_combination(a, gt, P, k, k, dt, iwork)
         P[k, k] += q[k] * dt
-    # F G' is symmetric up to rounding; the update symmetrises exactly (saves a pass here).
+    # symmetric up to rounding; the update symmetrises exactly (saves a pass here)
     _bound_diagonal(P, var_bounds)
     _clamp_state(x, p)
 
