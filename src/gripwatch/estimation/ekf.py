@@ -140,9 +140,8 @@ _I_COL = N_STATES + 1
 _I_IDX = _I_COL + N_STATES * N_STATES
 _I_REJ = _I_IDX + 16
 _I_STEP = _I_REJ + N_MEAS  # update counter: the tire priors alternate between the axles
-_I_NROWS = _I_STEP + 1  # how many rows of A have off-diagonal non-zeros
-_I_ROWS = _I_NROWS + 1  # which rows
-_I_SIZE = _I_ROWS + N_STATES
+_I_NROWS = _I_STEP + 1  # A's rows 0.._I_NROWS-1 hold its off-diagonal terms
+_I_SIZE = _I_NROWS + 1
 
 
 def _jacobian_pattern() -> np.ndarray:
@@ -182,8 +181,10 @@ def make_workspace() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             nnz += 1
     iwork[_I_PTR + N_STATES] = nnz
     rows = np.flatnonzero(mask.any(axis=1))
+    if not np.array_equal(rows, np.arange(rows.size)):
+        # predict() takes them as a leading block: S orders the states so
+        raise RuntimeError(f"A's rows with off-diagonal terms are not the leading ones: {rows}")
     iwork[_I_NROWS] = rows.size
-    iwork[_I_ROWS:_I_ROWS + rows.size] = rows
     return mats, vecs, iwork
 
 
@@ -205,12 +206,12 @@ def rejection_counts(ws) -> np.ndarray:
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def _sparse_rows_times(a, src, dst, iwork):
-    """dst[r] = dt-free sum_{j in pattern(i_r)} a[i_r, j] src[j] for the r-th row i_r of A
-    with off-diagonal non-zeros (``_I_ROWS``); the non-zeros four at a time, so that each pass
-    over a row does four multiply-adds per load and store of dst."""
+    """dst[i] = sum_{j in pattern(i), j != i} a[i, j] src[j] for A's rows i < m that hold
+    its off-diagonal terms; the non-zeros four at a time, so that each pass over a row does
+    four multiply-adds per load and store of dst."""
     n = src.shape[1]
     for r in range(iwork[_I_NROWS]):
-        i = iwork[_I_ROWS + r]
+        i = r
         start = iwork[_I_PTR + i]
         stop = iwork[_I_PTR + i + 1]
         for c in range(n):
@@ -256,6 +257,7 @@ def predict(x, P, u, p, q, dt, var_bounds, ws):
     egt = mats[3]
     xdot = vecs[0]
     d = vecs[1]
+    ddt = vecs[2]
     pm.f_into(x, u, p, xdot)
     # Zero only the structural non-zeros (the rest of A stays 0 from the workspace).
     for i in range(n):
@@ -269,40 +271,30 @@ def predict(x, P, u, p, q, dt, var_bounds, ws):
     # N rows):  F P F' = D P D + dt (G D + D G') + dt^2 E G',  G = E P  (m x N).
     # The same product as two passes of F's rows, in about half the arithmetic: only the m
     # rows of G are formed, and E G' only where E has rows.
-    m = iwork[_I_NROWS]
+    m = iwork[_I_NROWS]  # A's rows 0..m-1 hold its off-diagonal terms (make_workspace)
     for i in range(n):
         d[i] = 1.0 + a[i, i] * dt
+        ddt[i] = d[i] * dt
     _sparse_rows_times(a, P, g, iwork)
     for r in range(m):
         for c in range(n):
-            gt[c, r] = g[r, c] * (dt * d[c])  # D G' dt, N x m: what the columns i_r gain
-    # E G' dt^2 (m x m), gained in the rows i_r of those columns: row r is
-    # sum_k dt a[i_r, k] (G' dt)[k] = sum_k (dt a[i_r, k] / d_k) (D G' dt)[k]
-    for r in range(m):
-        i = iwork[_I_ROWS + r]
-        for s in range(m):
-            egt[r, s] = 0.0
-        for kk in range(iwork[_I_PTR + i], iwork[_I_PTR + i + 1]):
-            j = iwork[_I_COL + kk]
-            aij = a[i, j] * dt / d[j]
-            for s in range(m):
-                egt[r, s] += aij * gt[j, s]
-    for r in range(m):
-        i = iwork[_I_ROWS + r]
-        for s in range(m):
-            gt[i, s] += egt[r, s]
-    # P := D P D plus those columns (a scatter: the columns i_r are not contiguous) ...
-    for c in range(n):
+            gt[c, r] = g[r, c]  # G' (N x m); its columns >= m stay 0
+    _sparse_rows_times(a, gt, egt, iwork)  # E G' (m x N, 0 beyond column m)
+    # One pass: P := D P D + dt (G D + D G') + dt^2 E G'. The loops run over whole rows of N:
+    # LLVM vectorises a loop by 16 and leaves the rest scalar, so loops over the blocks
+    # 0..m-1 (25) and m..N-1 (15) apart took 2.4 times as long.
+    dt2 = dt * dt
+    for c in range(m):
         dc = d[c]
+        ddc = ddt[c]
         for j in range(n):
-            P[c, j] *= dc * d[j]
-        for s in range(m):
-            P[c, iwork[_I_ROWS + s]] += gt[c, s]
-    # ... plus the rows i_r: G D dt
-    for r in range(m):
-        i = iwork[_I_ROWS + r]
+            P[c, j] = (P[c, j] * (dc * d[j]) + g[c, j] * ddt[j] + ddc * gt[c, j]
+                       + dt2 * egt[c, j])
+    for c in range(m, n):
+        dc = d[c]
+        ddc = ddt[c]
         for j in range(n):
-            P[i, j] += g[r, j] * (dt * d[j])
+            P[c, j] = P[c, j] * (dc * d[j]) + ddc * gt[c, j]
     for k in range(n):
         P[k, k] += q[k] * dt
     # symmetric up to rounding; the update symmetrises exactly (saves a pass here)
@@ -478,6 +470,47 @@ def _apply_pending(P, vecs, pending, upper_only):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+def _sparse_combination(P, idx, val, nnz, out):
+    """out = sum_jj val[jj] P[idx[jj]] (= P h' for a sparse row h, P symmetric); the terms
+    four at a time, so that each pass over ``out`` does four multiply-adds per load and store."""
+    n = P.shape[1]
+    jj = 0
+    if nnz >= 4:
+        r1 = idx[0]
+        r2 = idx[1]
+        r3 = idx[2]
+        r4 = idx[3]
+        v1 = val[0]
+        v2 = val[1]
+        v3 = val[2]
+        v4 = val[3]
+        for c in range(n):
+            out[c] = v1 * P[r1, c] + v2 * P[r2, c] + v3 * P[r3, c] + v4 * P[r4, c]
+        jj = 4
+    else:
+        for c in range(n):
+            out[c] = 0.0
+    while jj + 4 <= nnz:
+        r1 = idx[jj]
+        r2 = idx[jj + 1]
+        r3 = idx[jj + 2]
+        r4 = idx[jj + 3]
+        v1 = val[jj]
+        v2 = val[jj + 1]
+        v3 = val[jj + 2]
+        v4 = val[jj + 3]
+        for c in range(n):
+            out[c] += v1 * P[r1, c] + v2 * P[r2, c] + v3 * P[r3, c] + v4 * P[r4, c]
+        jj += 4
+    while jj < nnz:
+        r1 = idx[jj]
+        v1 = val[jj]
+        for c in range(n):
+            out[c] += v1 * P[r1, c]
+        jj += 1
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
 def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
     """Measurement update in place, one scalar at a time, Joseph form (eq. 10-11, not 12).
 
@@ -501,7 +534,6 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
     mats, vecs, iwork = ws
     n = x.shape[0]
     b = vecs[1]
-    kg = vecs[2]
     val = vecs[3]
     idx = iwork[_I_IDX:_I_IDX + 16]
     pending = 0  # rows whose Joseph terms are not yet in P
@@ -539,7 +571,7 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
                 _weigh_stiffness_column(k - Z.FY_PRIOR_FL, x, u, p, idx, val, nnz)
         if prior_row:
             i = (k - N_SENSOR_MEAS) % 4
-            force = x[25 + i] if k < 14 else x[17 + i]
+            force = x[S.FY_FL + i] if k < Z.FX_PRIOR_FL else x[S.FX_FL + i]
             sig = prior_sigma(i, force - h, x, p, k >= 14)
             r += sig * sig
             if ALTERNATE_PRIORS:
@@ -547,13 +579,7 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
         if pseudo:
             r *= _interval_scale(p)
         # b = P h', with P as the pending rows leave it: P_stored + sum_j K_j T_j' - B_j K_j'
-        for c in range(n):
-            b[c] = 0.0
-        for jj in range(nnz):
-            vj = val[jj]
-            rj = idx[jj]
-            for c in range(n):
-                b[c] += vj * P[rj, c]
+        _sparse_combination(P, idx, val, nnz, b)
         for j in range(pending):
             th = 0.0
             kh = 0.0
@@ -614,10 +640,6 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
             nis += d2
             n_used += 1
         inv_total = 1.0 / total
-        for c in range(n):
-            kg[c] = b[c] * inv_total
-        for c in range(n):
-            x[c] += kg[c] * nu
         # Joseph form for a scalar row h with gain K (b = P h', total = h P h' + r):
         # (I - K h) P (I - K h)' + K r K' = P - K b' - b K' + total K K'
         #                                 = P + K (total K - b)' - b K'
@@ -627,12 +649,14 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
         # held as (K, T = total K - b, b) and applied to P four rows at a time (one pass over
         # P per four rows instead of four passes)
         for c in range(n):
-            vecs[_V_K + pending, c] = kg[c]
-            vecs[_V_T + pending, c] = total * kg[c] - b[c]
+            kc = b[c] * inv_total
+            x[c] += kc * nu
+            vecs[_V_K + pending, c] = kc
+            vecs[_V_T + pending, c] = total * kc - b[c]
             vecs[_V_B + pending, c] = b[c]
         pending += 1
     # the last group: the upper triangle, mirrored (P exactly symmetric)
-    _apply_pending(P, vecs, pending, True)
+    _apply_pending(P, vecs, pending, False)
     _mirror_upper(P)
     _bound_diagonal(P, var_bounds)
     _clamp_state(x, p)
@@ -742,7 +766,7 @@ def update_numpy(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, reject_counts
         np.add.at(hrow, idx[:nnz], val[:nnz])
         if prior_row:
             i = (k - N_SENSOR_MEAS) % 4
-            force = x[25 + i] if k < 14 else x[17 + i]
+            force = x[S.FY_FL + i] if k < Z.FX_PRIOR_FL else x[S.FX_FL + i]
             r += sigma_py(i, force - h, x, p, k >= 14) ** 2
             if ALTERNATE_PRIORS:
                 r *= 2.0

@@ -15,8 +15,10 @@ State ``x`` (index map :class:`S`, 40 entries)::
     roll, roll_rate   rad    right side down +
     omega_XX          rad/s  wheel spin
     radius_XX         m      effective rolling radius
-    fx_XX, fx_rate_XX N, N/s longitudinal tire force in the wheel frame and its derivative
-    fy_XX, fy_rate_XX N, N/s lateral tire force in the wheel frame and its derivative
+    fx_XX             N      longitudinal tire force in the wheel frame
+    fy_XX             N      lateral tire force in the wheel frame
+    fx_rate_XX        N/s    derivative of fx_XX
+    fy_rate_XX        N/s    derivative of fy_XX
     bias_yaw_rate, bias_ax, bias_ay, bias_roll_rate, bias_pitch_rate
                              offsets of those sensors (Gauss-Markov, time constant tau_bias)
     cornering_stiffness 1/rad the tires' cornering stiffness per unit normal load, as the
@@ -138,14 +140,16 @@ class S(IntEnum):
     FX_FR = 18
     FX_RL = 19
     FX_RR = 20
-    FX_RATE_FL = 21
-    FX_RATE_FR = 22
-    FX_RATE_RL = 23
-    FX_RATE_RR = 24
-    FY_FL = 25
-    FY_FR = 26
-    FY_RL = 27
-    FY_RR = 28
+    FY_FL = 21
+    FY_FR = 22
+    FY_RL = 23
+    FY_RR = 24
+    # the states after the forces follow only themselves (A's rows there are diagonal):
+    # ekf.predict takes A's off-diagonal rows as the leading block
+    FX_RATE_FL = 25
+    FX_RATE_FR = 26
+    FX_RATE_RL = 27
+    FX_RATE_RR = 28
     FY_RATE_FL = 29
     FY_RATE_FR = 30
     FY_RATE_RL = 31
@@ -442,13 +446,17 @@ def model_tuning_fields() -> tuple[str, ...]:
     return tuple(f.name for f in fields(ModelTuning))
 
 
-# Plain integer aliases for the njit code.
-_VX, _VY, _R = 0, 1, 2
-_ZS, _ZSD, _TH, _THD, _PH, _PHD = 3, 4, 5, 6, 7, 8
-_OM, _RAD, _FX, _FXD, _FY, _FYD = 9, 13, 17, 21, 25, 29
-_BR, _BAX, _BAY, _BP, _BT = 33, 34, 35, 36, 37
-_CA = 38
-_BD = 39
+# Plain integer aliases of S for the njit code (taken from S: a reordered S cannot leave
+# them behind).
+_VX, _VY, _R = int(S.VX), int(S.VY), int(S.YAW_RATE)
+_ZS, _ZSD, _TH, _THD, _PH, _PHD = (int(S.HEAVE), int(S.HEAVE_RATE), int(S.PITCH),
+                                   int(S.PITCH_RATE), int(S.ROLL), int(S.ROLL_RATE))
+_OM, _RAD, _FX, _FXD, _FY, _FYD = (int(S.OMEGA_FL), int(S.RADIUS_FL), int(S.FX_FL),
+                                   int(S.FX_RATE_FL), int(S.FY_FL), int(S.FY_RATE_FL))
+_BR, _BAX, _BAY, _BP, _BT = (int(S.BIAS_YAW_RATE), int(S.BIAS_AX), int(S.BIAS_AY),
+                             int(S.BIAS_ROLL_RATE), int(S.BIAS_PITCH_RATE))
+_CA = int(S.CORNERING_STIFFNESS)
+_BD = int(S.BIAS_STEER)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
