@@ -1,4 +1,5 @@
-"""The numba cache is dropped when a module that compiled code calls into changes."""
+"""The numba cache is dropped when a module that compiled code calls into changes; the kernels
+compile without reference counting."""
 
 from __future__ import annotations
 
@@ -77,3 +78,33 @@ def test_every_module_whose_compiled_code_calls_another_refreshes_its_cache():
         if called - listed:
             missing.append(f"{name} calls {sorted(called - listed)} without refreshing")
     assert not missing, missing
+
+
+def test_kernels_compiled_without_reference_counting_call_no_runtime():
+    """numba counts the references of every array a compiled function takes, per call
+    (compiled.NO_REFCOUNT: a quarter of the estimator's step, a fifth of the simulator's).
+    On this numba the kernels' option turns that off; a numba without it would run them as
+    before, only slower, and this test is what would notice."""
+    import numpy as np
+    from numba import njit
+
+    from gripwatch.compiled import NO_REFCOUNT
+
+    assert NO_REFCOUNT == {"_nrt": False}
+
+    def pick(k, a, b):  # several exits: numba's own pruning leaves the counting in
+        if k == 0:
+            return a[0]
+        if k == 1:
+            return b[0]
+        total = 0.0
+        for i in range(a.shape[0]):
+            total += a[i] * b[i]
+        return total
+
+    counted = njit(pick)
+    plain = njit(**NO_REFCOUNT)(pick)
+    a, b = np.arange(3.0), np.arange(1.0, 4.0)
+    assert counted(2, a, b) == plain(2, a, b) == 8.0
+    assert "NRT_incref" in next(iter(counted.inspect_llvm().values()))
+    assert "NRT_incref" not in next(iter(plain.inspect_llvm().values()))

@@ -1,4 +1,4 @@
-"""Keeping numba's on-disk cache honest across modules.
+"""Keeping numba's on-disk cache honest across modules, and the kernels' shared options.
 
 numba's ``cache=True`` keys a compiled function by its own source file only (numba issue
 #6845): a cached function keeps the machine code of the functions it calls in *other*
@@ -15,6 +15,26 @@ import hashlib
 from collections.abc import Iterable
 from pathlib import Path
 from types import ModuleType
+
+try:
+    from numba.core.cpu import CPUTargetOptions
+
+    NO_REFCOUNT: dict[str, bool] = {"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {}
+except ImportError:  # numba's internals moved: compile with its defaults
+    NO_REFCOUNT = {}
+"""njit options of the kernels that allocate nothing: no reference counting of arrays.
+
+numba counts the references to each array a compiled function takes: every call of a
+function it does not inline increments and then decrements the count of each array
+argument, atomically, twice per array (measured here: 66 ns per call of
+``process_model.measurement_row``, which takes five arrays, against 15 ns without; the
+simulator's RK4 step 6.1 us against 4.9, the estimator's whole step 13.1-13.5 against
+11.9). ``_nrt=False`` compiles a function without numba's runtime (NRT), so without the
+counting. It is numba's own option but not in its documented API, hence this one place: on a
+numba that drops it, the kernels run as before, slower. Callees inherit it: a function
+compiled with it can call only functions that allocate no array (the kernels take
+preallocated workspaces for that reason); one that allocates fails to compile, loudly.
+"""
 
 
 def refresh_cache(owner: str | Path, dependencies: Iterable[ModuleType]) -> bool:

@@ -29,7 +29,7 @@ from gripwatch.model.dynamics import (
     N_WORK,
     initial_state,
     pack_vehicle,
-    rhs,
+    rhs_into,
     rk4_step,
 )
 from gripwatch.model.params import (
@@ -43,7 +43,7 @@ from gripwatch.model.state import BRAKE, DRIVE, N_AUX, N_INPUTS, N_STATES, OMEGA
 from gripwatch.scenarios import driver as _driver
 from gripwatch.scenarios import maneuvers as _maneuvers
 from gripwatch.scenarios import road as _road
-from gripwatch.scenarios.driver import CP, CS, N_CP, N_CS, driver_inputs
+from gripwatch.scenarios.driver import CP, CS, N_CP, N_CS, driver_inputs_into
 from gripwatch.scenarios.maneuvers import MANEUVERS, TABLE_DT, Scenario, ramp_steer
 from gripwatch.scenarios.road import Road
 from gripwatch.sensors import NO_NOISE, SensorNoise, add_sensor_noise
@@ -108,14 +108,16 @@ def _run_chunk(x, t0, n_steps, dt, decimation, step0, vp, wp, tires, road, steer
     """
     aux = np.zeros((N_AUX, 4))
     work = np.zeros((N_WORK, N_STATES))
+    u = np.zeros(N_INPUTS)
+    xdot = np.zeros(N_STATES)
     x = x.copy()
     written = 0
     for k in range(n_steps):
         t = t0 + k * dt
-        u = driver_inputs(t, dt, x, TABLE_DT, steer_tab, mode_tab, vref_tab, aref_tab,
-                          drive_tab, brake_tab, path_x, path_y, cp, cs)
+        driver_inputs_into(t, dt, x, TABLE_DT, steer_tab, mode_tab, vref_tab, aref_tab,
+                           drive_tab, brake_tab, path_x, path_y, cp, cs, u)
         if (step0 + k) % decimation == 0:
-            xdot = rhs(x, u, vp, wp, tires, road, aux)
+            rhs_into(x, u, vp, wp, tires, road, aux, xdot)
             j = sample0 + written
             out_x[j] = x
             out_u[j] = u

@@ -75,6 +75,7 @@ from numba import njit
 from numba.core.registry import CPUDispatcher
 
 from gripwatch import compiled
+from gripwatch.compiled import NO_REFCOUNT
 from gripwatch.estimation import process_model as pm
 from gripwatch.estimation.process_model import (
     MEASUREMENT_COLUMNS,
@@ -204,7 +205,7 @@ def rejection_counts(ws) -> np.ndarray:
 # numba kernels
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _sparse_rows_times(a, src, dst, iwork):
     """dst[i] = sum_{j in pattern(i), j != i} a[i, j] src[j] for A's rows i < m that hold
     its off-diagonal terms; the non-zeros four at a time, so that each pass over a row does
@@ -237,7 +238,7 @@ def _sparse_rows_times(a, src, dst, iwork):
             kk += 1
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def predict(x, P, u, p, q, dt, var_bounds, ws):
     """Time update in place: x += f(x, u) dt (eq. 14); P = F P F' + diag(q) dt, F = I + A dt.
 
@@ -302,7 +303,7 @@ def predict(x, P, u, p, q, dt, var_bounds, ws):
     _clamp_state(x, p)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _mirror_upper(P):
     """Lower triangle := upper triangle."""
     for i in range(N_STATES):
@@ -310,7 +311,7 @@ def _mirror_upper(P):
             P[j, i] = P[i, j]
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _bound_diagonal(P, var_bounds):
     """Diagonal within [var_min, var_max]: a too-large variance scales its row and column."""
     n = P.shape[0]
@@ -332,7 +333,7 @@ def _bound_diagonal(P, var_bounds):
                 P[i, i] = var_bounds[0, i]
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _clamp_state(x, p):
     r0 = p[34]
     for i in range(4):
@@ -348,7 +349,7 @@ def _clamp_state(x, p):
         x[_CORNERING] = 40.0
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _interval_scale(p):
     """Factor on a pseudo-measurement's variance for the interval since the last update.
 
@@ -369,7 +370,7 @@ def _interval_scale(p):
     return scale
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _force_reset(i, nu, total, gate, a, p, rejected):
     """Variance to add along wheel i's longitudinal force for a wheel speed beyond its gate.
 
@@ -411,7 +412,7 @@ def _force_reset(i, nu, total, gate, a, p, rejected):
 
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _weigh_stiffness_column(i, x, u, p, idx, val, nnz):
     """Wheel i's lateral prior row: its cornering-stiffness entry times the evidence weight
     of :func:`process_model.stiffness_evidence`. Near zero slip the row then neither moves
@@ -423,7 +424,7 @@ def _weigh_stiffness_column(i, x, u, p, idx, val, nnz):
             val[jj] *= weight
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _wheel_speed_holds_fx(i, x, status):
     """Whether wheel i's longitudinal force needs no tire prior this update.
 
@@ -437,7 +438,7 @@ def _wheel_speed_holds_fx(i, x, status):
     return x[S.RADIUS_FL + i] * x[S.OMEGA_FL + i] > 0.5 * x[S.VX]
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
+@njit(cache=True, error_model="numpy", fastmath={"contract"}, **NO_REFCOUNT)
 def _apply_pending(P, vecs, pending, upper_only):
     """P += sum_j K_j T_j' - B_j K_j' over the ``pending`` rows held in ``vecs``.
 
@@ -469,7 +470,7 @@ def _apply_pending(P, vecs, pending, upper_only):
                 P[i, c] += ki * vecs[_V_T + j, c] - bi * vecs[_V_K + j, c]
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _sparse_combination(P, idx, val, nnz, out):
     """out = sum_jj val[jj] P[idx[jj]] (= P h' for a sparse row h, P symmetric); the terms
     four at a time, so that each pass over ``out`` does four multiply-adds per load and store."""
@@ -510,7 +511,7 @@ def _sparse_combination(P, idx, val, nnz, out):
         jj += 1
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
     """Measurement update in place, one scalar at a time, Joseph form (eq. 10-11, not 12).
 
@@ -1051,7 +1052,7 @@ def initial_state(first_sample, vehicle, tuning: FilterTuning | None = None,
     return x, tuning.p0_matrix()
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def state_update(x, P, j, z, r, var_bounds, ws):
     """Measurement update with the scalar pseudo-measurement ``x[j] = z`` of variance ``r``.
 

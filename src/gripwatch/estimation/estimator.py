@@ -82,6 +82,7 @@ import pandas as pd
 from numba import njit
 
 from gripwatch import compiled
+from gripwatch.compiled import NO_REFCOUNT
 from gripwatch.estimation import ekf, plausibility, rls
 from gripwatch.estimation import normal_forces as nf
 from gripwatch.estimation import peak_friction as pf
@@ -326,7 +327,7 @@ class EstimatorTuning:
 # the kernel
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _wheel_slip(i, x, cov, steer, p, omega_meas, omega_var, rad, rad_var):
     """Theoretical slips of wheel i (eq. 18-21 corrected) and their variances.
 
@@ -364,7 +365,7 @@ SLIP_DIRECTION_FLOOR = 0.02
 as lateral: the slip estimates' noise (a few thousandths) must not turn it at will."""
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _lateral_direction(slip_x, slip_y, pf_p):
     """Share of a tire's force that is lateral, from the direction of its slip: ``|c_y s_y| /
     |(c_x s_x, c_y s_y)|`` with the peak-friction prior's stiffnesses per unit load.
@@ -388,7 +389,7 @@ def _lateral_direction(slip_x, slip_y, pf_p):
     return math.sqrt(ey * ey + e0 * e0) / math.sqrt(ex * ex + ey * ey + e0 * e0)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _brush_force(c, f, a):
     """Lateral brush force (N) and its slopes d/da, d/df at slip angle ``a`` (rad) of a tire of
     linear stiffness ``c`` (N/rad) and sliding force ``f`` (N): ``f (1 - (1 - c a / (3
@@ -401,7 +402,7 @@ def _brush_force(c, f, a):
     return f * (1.0 - q2 * q), c * q2, 1.0 - 3.0 * q2 + 2.0 * q2 * q
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _brush_axle_share(total, c_l, c_r, f_l, f_r, slip):
     """Left tire's share of an axle's lateral force ``total`` (N, any sign) when both tires
     run at one slip angle on brush curves (:func:`_brush_force`) of linear stiffness ``c_l,
@@ -453,7 +454,7 @@ def _brush_axle_share(total, c_l, c_r, f_l, f_r, slip):
     return fy_l / max(fy_l + fy_r, 1e-12)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _slip_radius_var(radius_free, i, cfg):
     """m^2, the variance of the radius wheel i's slips take (``radius_learn_time``)."""
     if radius_free[1, i] >= cfg[C_RADIUS_LEARNT]:
@@ -461,7 +462,7 @@ def _slip_radius_var(radius_free, i, cfg):
     return (cfg[C_RADIUS_PRIOR_STD] * radius_free[0, i]) ** 2
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _effective_radius_prior(p, static_load):
     """m, a wheel's free-rolling radius before it is learnt: the vehicle file's effective
     rolling radius, else R0 - (R0 - R_loaded) / 3 at the static load (see
@@ -471,7 +472,7 @@ def _effective_radius_prior(p, static_load):
     return p[P.UNLOADED_RADIUS] - EFFECTIVE_RADIUS_SHARE * static_load / p[P.TIRE_STIFFNESS]
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _at_rest(k, z, z_valid, x, dt, cfg, clock):
     """Whether the car has been at rest for ``standstill_time`` (EstimatorTuning): the speed
     sensor and each wheel-speed sensor used, low-passed over STANDSTILL_FILTER_TIME, near
@@ -510,7 +511,7 @@ def _at_rest(k, z, z_valid, x, dt, cfg, clock):
     return clock[K_STILL_TIME] >= cfg[C_STILL_TIME]
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _gyro_at_rest(k, z, z_valid, x, cov, row, rate, bias, scale, cfg, var_bounds, ws):
     """At rest: the rate state ``rate`` is 0 and gyro row ``row`` reads its offset ``bias``.
 
@@ -531,7 +532,7 @@ def _gyro_at_rest(k, z, z_valid, x, cov, row, rate, bias, scale, cfg, var_bounds
     return reading
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def run_kernel(
     k0, k1, t, z, u, z_valid,
     x, cov, p, q, r_diag, gate, var_bounds, ws, status, u_prev,

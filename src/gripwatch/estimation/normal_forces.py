@@ -51,6 +51,7 @@ import numpy as np
 from numba import njit
 
 from gripwatch import compiled
+from gripwatch.compiled import NO_REFCOUNT
 from gripwatch.estimation import process_model as _process_model
 from gripwatch.estimation.process_model import GRAVITY, P, S
 
@@ -75,7 +76,7 @@ STATIC_REL_STD = 0.03
 """Default relative one-sigma of the static wheel loads."""
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def jacobian_states(out: np.ndarray) -> None:
     """The state indices of the 14 Jacobian entries (into ``out``, int64)."""
     out[0] = _ZS
@@ -89,7 +90,7 @@ def jacobian_states(out: np.ndarray) -> None:
         out[10 + j] = _FY + j
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def normal_forces(x: np.ndarray, steer: float, p: np.ndarray, fz: np.ndarray,
                   jac: np.ndarray) -> None:
     """Wheel loads ``fz[4]`` (N) and their Jacobian ``jac[4, 14]`` w.r.t. :func:`jacobian_states`.
@@ -100,7 +101,7 @@ def normal_forces(x: np.ndarray, steer: float, p: np.ndarray, fz: np.ndarray,
     _normal_forces(x, steer, p, fz, jac)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _pitch_stiffness(p):
     """(k_s, c_s, k_pitch): the suspension's pitch stiffness and damping with the heave free,
     and k_s less the displaced sprung mass's gravity moment (N m/rad, N m s/rad)."""
@@ -129,7 +130,7 @@ PITCH_SUBSTEP = 0.002
 """s, longest integration step of the pitch mode in :func:`normal_forces_dynamic`."""
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def normal_forces_dynamic(x: np.ndarray, steer: float, p: np.ndarray, fz: np.ndarray,
                           jac: np.ndarray, pitch: np.ndarray, dt: float) -> None:
     """:func:`normal_forces` with the front/rear transfer through the body's pitch mode.
@@ -165,7 +166,7 @@ def normal_forces_dynamic(x: np.ndarray, steer: float, p: np.ndarray, fz: np.nda
         fz[i] += sign * (d_dyn - d_qs)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _normal_forces(x, steer, p, fz, jac):
     """:func:`normal_forces`; returns the pitch moment ``M`` of the inertia forces."""
     m = p[_PM]
@@ -227,7 +228,7 @@ def _normal_forces(x, steer, p, fz, jac):
     return m_x
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def normal_force_std(x: np.ndarray, cov: np.ndarray, p: np.ndarray, fz: np.ndarray,
                      jac: np.ndarray, cols: np.ndarray, transfer_rel_std: float,
                      static_rel_std: float, std: np.ndarray) -> None:
@@ -248,7 +249,7 @@ def normal_force_std(x: np.ndarray, cov: np.ndarray, p: np.ndarray, fz: np.ndarr
         std[i] = math.sqrt(max(var, 0.0))
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def load_transfer_ratio(fz: np.ndarray, cov: np.ndarray, jac: np.ndarray, cols: np.ndarray,
                         g: np.ndarray) -> tuple[float, float]:
     """LTR = (right-side minus left-side normal force) / total, and its one-sigma.

@@ -175,6 +175,8 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
+from gripwatch.compiled import NO_REFCOUNT
+
 N_MU = 40
 """Number of mu bins of the grid."""
 
@@ -361,7 +363,7 @@ def mu_grid(p: np.ndarray) -> np.ndarray:
     return lo + width * (0.5 + np.arange(N_MU))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def reset_peak_friction(state: np.ndarray, p: np.ndarray) -> None:
     """The prior: flat in mu and shape, each bin's stiffness at the prior (in place)."""
     cx0 = p[PF.CX0]
@@ -389,7 +391,7 @@ def new_peak_friction_state(p: np.ndarray, n_wheels: int = 4) -> np.ndarray:
     return state
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline="always", **NO_REFCOUNT)
 def _magic_formula_table(x: float, s: int) -> tuple[float, float]:
     """``(g, g')`` of Magic Formula row ``s`` (:func:`magic_formula_shape`) by cubic Hermite
     interpolation of its table; flat past the peak like the brush (the fall-off is the
@@ -412,7 +414,7 @@ def _magic_formula_table(x: float, s: int) -> tuple[float, float]:
     return g, dg
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline="always", **NO_REFCOUNT)
 def _brush_dugoff(x: float, a: float) -> tuple[float, float]:
     """``(g, g')`` of ``a`` brush + ``(1 - a)`` Dugoff; selects, not branches."""
     # Brush, parabolic pressure (Pacejka 2012, sec. 3.3): 1 - (1 - theta sigma)^3, theta sigma = x/3
@@ -426,7 +428,7 @@ def _brush_dugoff(x: float, a: float) -> tuple[float, float]:
     return a * gb + (1.0 - a) * gd, a * dgb + (1.0 - a) * dgd
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def shape(x: float, s: int) -> tuple[float, float]:
     """Normalised force ``g(x)`` and its slope ``g'(x)`` of shape hypothesis ``s``
     (a row of :data:`SHAPES`)."""
@@ -435,7 +437,7 @@ def shape(x: float, s: int) -> tuple[float, float]:
     return _brush_dugoff(x, SHAPES[s, 0])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def theoretical_slip(vx_wheel: float, vy_wheel: float, omega: float, radius: float
                      ) -> tuple[float, float]:
     """Theoretical slips ``(s_x, s_y)`` of a wheel from its own velocity in its frame.
@@ -461,7 +463,7 @@ _LN2_HI = 0.6931471803691238  # ln 2 split in two (Cody-Waite): r below is exact
 _LN2_LO = 1.9082149292705877e-10
 
 
-@njit(cache=True, error_model="numpy", inline="always", fastmath={"contract"})
+@njit(cache=True, error_model="numpy", inline="always", fastmath={"contract"}, **NO_REFCOUNT)
 def _exp_nonpositive(a: float) -> float:
     """exp(a) for a <= 0, to 1e-14 relative (exp(-700) for a below -700).
 
@@ -479,7 +481,7 @@ def _exp_nonpositive(a: float) -> float:
     return e * np.int64((np.int64(n) + 1023) << 52).view(np.float64)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _diffuse(state: np.ndarray, wheel: int, p: np.ndarray, elapsed: float,
              scratch: np.ndarray) -> None:
     """Time update of one wheel's posterior: mu random walk, jump mixing, stiffness walk."""
@@ -510,7 +512,7 @@ def _diffuse(state: np.ndarray, wheel: int, p: np.ndarray, elapsed: float,
 _SLIP_REL_MIN = 0.01
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _slip_scale_time_update(state: np.ndarray, wheel: int, elapsed: float, corr_time: float,
                             variance: float) -> None:
     """Each bin's relative lateral-slip error as a first-order Gauss-Markov process over
@@ -530,7 +532,7 @@ def _slip_scale_time_update(state: np.ndarray, wheel: int, elapsed: float, corr_
         state[wheel, G.PRR, b] = variance if over else prr
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _stiffness_penalty(cx: float, cy: float, p: np.ndarray) -> float:
     """-log prior density of a stiffness pair (up to a constant): independent normals."""
     sx = p[PF.C_REL_STD] * p[PF.CX0]
@@ -540,7 +542,7 @@ def _stiffness_penalty(cx: float, cy: float, p: np.ndarray) -> float:
     return 0.5 * (dx * dx + dy * dy)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz", "afn"})
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz", "afn"}, **NO_REFCOUNT)
 def _shape_pass(state, wheel, s, mus, load_factor, slip_x, slip_y, scratch):
     """Of shape ``s``'s bins ``b``: e, x, g, g' into ``scratch[(1, 2, 3, 4) N_BINS + b]``.
 
@@ -567,7 +569,7 @@ def _shape_pass(state, wheel, s, mus, load_factor, slip_x, slip_y, scratch):
             scratch[3 * nb + b], scratch[4 * nb + b] = _brush_dugoff(scratch[2 * nb + b], a)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz", "afn"})
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz", "afn"}, **NO_REFCOUNT)
 def peak_friction_update(
     state: np.ndarray,
     wheel: int,
@@ -749,7 +751,7 @@ def peak_friction_update(
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def marginal(state: np.ndarray, wheel: int, out: np.ndarray) -> None:
     """One wheel's posterior over the mu bins, shapes summed, normalised: ``out[N_MU]``."""
     total = 0.0
@@ -763,7 +765,7 @@ def marginal(state: np.ndarray, wheel: int, out: np.ndarray) -> None:
         out[k] /= total
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def track_prior(marg: np.ndarray, p: np.ndarray, out: np.ndarray, scratch: np.ndarray
                 ) -> None:
     """What wheel A's posterior ``marg`` says of the wheel on A's track, into ``out[N_MU]``.
@@ -791,7 +793,7 @@ def track_prior(marg: np.ndarray, p: np.ndarray, out: np.ndarray, scratch: np.nd
         out[k] = (1.0 - mix) * out[k] / total + mix / N_MU
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def moments_of(weights: np.ndarray, mus: np.ndarray, p: np.ndarray) -> tuple[float, float]:
     """Reported mu (median or mean, see ``report_median``) and one-sigma of a posterior over
     the mu bins (``weights[N_MU]``, any scale)."""
@@ -823,7 +825,7 @@ def moments_of(weights: np.ndarray, mus: np.ndarray, p: np.ndarray) -> tuple[flo
     return mean, np.sqrt(var)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def fused_moments(own: np.ndarray, prior: np.ndarray, mus: np.ndarray, p: np.ndarray,
                   scratch: np.ndarray) -> tuple[float, float]:
     """Moments of ``own * prior`` (a wheel's posterior times its track partner's prior)."""

@@ -112,6 +112,7 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
+from gripwatch.compiled import NO_REFCOUNT
 from gripwatch.model.params import GRAVITY, static_wheel_loads
 from gripwatch.wheels import WHEEL_NAMES, corner_positions
 
@@ -459,7 +460,7 @@ _CA = int(S.CORNERING_STIFFNESS)
 _BD = int(S.BIAS_STEER)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _suspension_force(i, x, p):
     """Suspension force deviation on the body at corner i (up +), eq. (4) corrected."""
     xi = p[6 + i]
@@ -469,34 +470,31 @@ def _suspension_force(i, x, p):
     return -p[18 + i] * zi - p[22 + i] * zdi
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
-def _suspension_force_grad(i, p, out6):
-    """d F_s,i / d(heave, heave_rate, pitch, pitch_rate, roll, roll_rate)."""
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
+def _suspension_force_grad(i, p):
+    """d F_s,i / d(heave, heave_rate, pitch, pitch_rate, roll, roll_rate), a 6-tuple (a tuple,
+    not an array: the kernels allocate nothing)."""
     xi = p[6 + i]
     yi = p[10 + i]
     k = p[18 + i]
     b = p[22 + i]
-    out6[0] = -k
-    out6[1] = -b
-    out6[2] = k * xi
-    out6[3] = b * xi
-    out6[4] = -k * yi
-    out6[5] = -b * yi
+    return (-k, -b, k * xi, b * xi, -k * yi, -b * yi)
 
 
 _SUSP_STATES = np.array([_ZS, _ZSD, _TH, _THD, _PH, _PHD], dtype=np.int64)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def normal_force_model(x, p, out):
     """Wheel loads of the filter's model, eq. (17) corrected: Fz0_i + F_s,i (N), into out[4]."""
     for i in range(4):
         out[i] = p[26 + i] + _suspension_force(i, x, p)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
-def _grip(i, x, c, s, p, grad):
-    """Rolling weight gamma of wheel i (1 turning, 0 locked) and d gamma / d(vx, vy, r, omega, R).
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
+def _grip(i, x, c, s, p):
+    """Rolling weight gamma of wheel i (1 turning, 0 locked) and d gamma / d(vx, vy, r, omega, R):
+    ``(gamma, (d_vx, d_vy, d_r, d_omega, d_R))``.
 
     The brake torque acts in full on a wheel that turns; a wheel at rest is held by static
     friction in the brake, whatever the brake torque. gamma = (1 + tanh((|omega| - omega_lock)
@@ -508,12 +506,7 @@ def _grip(i, x, c, s, p, grad):
     th = math.tanh((spin - p[54]) / p[55])
     gamma = 0.5 * (1.0 + th)
     dg = 0.5 * (1.0 - th * th) / p[55]
-    grad[0] = 0.0
-    grad[1] = 0.0
-    grad[2] = 0.0
-    grad[3] = dg * om / spin
-    grad[4] = 0.0
-    return gamma
+    return gamma, (0.0, 0.0, 0.0, dg * om / spin, 0.0)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
@@ -524,7 +517,7 @@ def f(x, u, p):
     return xdot
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def f_into(x, u, p, xdot):
     m = p[0]
     mb = p[1]
@@ -550,7 +543,6 @@ def f_into(x, u, p, xdot):
     tau_f = p[39]
     tau_r = p[40]
     re = p[36]
-    g5 = np.empty(5)
     for i in range(4):
         if i < 2:
             c = cd
@@ -577,7 +569,7 @@ def f_into(x, u, p, xdot):
         # Eq. (7), brake torque against the rotation.
         om = x[_OM + i]
         spin = (u[1 + i] - u[5 + i] * math.tanh(om / p[42]) - x[_RAD + i] * fx) / iw
-        gamma = _grip(i, x, c, s, p, g5)
+        gamma, _ = _grip(i, x, c, s, p)
         xdot[_OM + i] = gamma * spin - (1.0 - gamma) * om / p[56]
         if re > 0.0:
             target = re
@@ -619,7 +611,7 @@ def jacobian(x, u, p):
     return a
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def jacobian_into(x, u, p, a):
     """Write df/dx into the dense array ``a`` (zeroed here)."""
     n = x.shape[0]
@@ -629,7 +621,7 @@ def jacobian_into(x, u, p, a):
     jacobian_fill(x, u, p, a)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def jacobian_fill(x, u, p, a):
     """Add df/dx into ``a`` whose structural non-zeros are zero on entry (others untouched)."""
     m = p[0]
@@ -645,8 +637,6 @@ def jacobian_fill(x, u, p, a):
     delta = u[0]
     sd = math.sin(delta)
     cd = math.cos(delta)
-    g6 = np.empty(6)
-    g5 = np.empty(5)
     a[_VX, _VX] = -2.0 * p[51] * abs(x[_VX]) / m
     a[_VX, _VY] = x[_R]
     a[_VX, _R] = x[_VY]
@@ -686,7 +676,7 @@ def jacobian_fill(x, u, p, a):
         a[_PHD, _FX + i] = (height - arm_u / m) * s / iroll
         a[_PHD, _FY + i] = (height - arm_u / m) * c / iroll
         a[_PHD, _RAD + i] = fyb / iroll
-        _suspension_force_grad(i, p, g6)
+        g6 = _suspension_force_grad(i, p)
         for k in range(6):
             col = _SUSP_STATES[k]
             a[_ZSD, col] += g6[k] / mb
@@ -697,7 +687,7 @@ def jacobian_fill(x, u, p, a):
         om = x[_OM + i]
         th = math.tanh(om / p[42])
         spin = (u[1 + i] - u[5 + i] * th - x[_RAD + i] * fx) / iw
-        gamma = _grip(i, x, c, s, p, g5)
+        gamma, g5 = _grip(i, x, c, s, p)
         tau_l = p[56]
         # d/dx of gamma * spin - (1 - gamma) * omega / tau_lock
         extra = spin + om / tau_l
@@ -722,7 +712,7 @@ def jacobian_fill(x, u, p, a):
 # Measurement model
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def prior_fz(i, x, p):
     """Normal force used by the tire priors, with its floor; returns (Fz, active)."""
     fz = p[26 + i] + _suspension_force(i, x, p)
@@ -732,7 +722,7 @@ def prior_fz(i, x, p):
     return fz, True
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def prior_sigma(i, prior_force, x, p, longitudinal=False):
     """Standard deviation (N) of wheel i's tire prior.
 
@@ -772,7 +762,7 @@ def prior_sigma(i, prior_force, x, p, longitudinal=False):
     return math.sqrt(var)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def stiffness_evidence(i, x, u, p):
     """Share (0-1) of wheel i's lateral prior's evidence that may move the cornering stiffness.
 
@@ -802,7 +792,7 @@ def stiffness_evidence(i, x, u, p):
     return q2 / (1.0 + q2)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def slip_steer(u, p):
     """The road-wheel angle (rad) the front tires' lateral slip sees: the steer input after
     the tire's relaxation, ``P.SLIP_STEER``, which the estimator's kernel keeps (NaN, as
@@ -825,14 +815,14 @@ def slip_steer(u, p):
     return s
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def tire_steer(x, u, p):
     """The front wheels' angle (rad) in their tire slips: :func:`slip_steer` less the
     steering sensor's offset, the state ``bias_steer``."""
     return slip_steer(u, p) - x[_BD]
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def wheel_frame_velocity(i, x, steer, p):
     """Wheel i's steer cosine and sine and its centre's velocity in its own frame:
     ``(cos, sin, v_x, v_y)`` (m/s), from the body's ``(vx - y_i r, vy + x_i r)`` rotated by
@@ -848,7 +838,7 @@ def wheel_frame_velocity(i, x, steer, p):
     return c, s, ub * c + vb * s, -ub * s + vb * c
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def rolling_row(i, x, u, p, idx, val):
     """The rolling pseudo-measurement of wheel i, for a wheel whose speed is not measured.
 
@@ -890,7 +880,7 @@ def rolling_row(i, x, u, p, idx, val):
     return x[_OM + i] - vxw * inv_r, 5, slip_std * v * inv_r
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def measurement_row(k, x, u, p, idx, val):
     """Predicted measurement k and its sparse Jacobian row.
 

@@ -36,10 +36,11 @@ import math
 import numpy as np
 from numba import njit
 
+from gripwatch.compiled import NO_REFCOUNT
 from gripwatch.model.params import GRAVITY
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def rls_update(theta: float, p: float, y: float, phi: float, forgetting: float,
                p_max: float) -> tuple[float, float]:
     """One step of eq. (24)-(26) for a scalar parameter; returns (theta, P)."""
@@ -52,7 +53,7 @@ def rls_update(theta: float, p: float, y: float, phi: float, forgetting: float,
     return theta_new, p_new
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def rls_update_wheels(theta: np.ndarray, p: np.ndarray, y: np.ndarray, phi: np.ndarray,
                       forgetting: float, p_max: float) -> None:
     """Eq. (24)-(26) for each wheel, in place on ``theta[4]`` and ``p[4]``."""
@@ -163,7 +164,7 @@ def pack_mass_params(nominal_mass: float, wheel_inertia: float, drag0: float, *,
     return mp
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def mass_reset(ms: np.ndarray, mp: np.ndarray) -> None:
     """The prior: nominal mass and drag, their variances, no filtered history."""
     for j in range(N_MASS_STATE):
@@ -177,7 +178,7 @@ def mass_reset(ms: np.ndarray, mp: np.ndarray) -> None:
     ms[ME_WARM] = -1.0
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _theta_update(ms: np.ndarray, phi: tuple, e: float, r: float, update_mass: bool) -> None:
     """theta += K e, P = (I - K phi') P (I - K phi')' + K r K' (eq. 24-26 for the
     ``N_THETA`` parameters, the covariance in Joseph's form), the mass's gain 0 unless
@@ -213,7 +214,7 @@ def _theta_update(ms: np.ndarray, phi: tuple, e: float, r: float, update_mass: b
             ms[ME_P + n * j + i] = acc
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def mass_update(ms: np.ndarray, mp: np.ndarray, t: float, omega: np.ndarray,
                 drive: np.ndarray, brake: np.ndarray, radius: np.ndarray, steer: float,
                 fy_front: float, ax: float, vx: float) -> bool:
@@ -303,7 +304,7 @@ def mass_update(ms: np.ndarray, mp: np.ndarray, t: float, omega: np.ndarray,
     return True
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def mass_std(ms: np.ndarray, mp: np.ndarray) -> float:
     """One-sigma of the mass estimate: the RLS's, with the floor of the torques' scale error.
 

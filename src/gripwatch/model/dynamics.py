@@ -50,6 +50,7 @@ import numpy as np
 from numba import njit
 
 from gripwatch import compiled
+from gripwatch.compiled import NO_REFCOUNT
 from gripwatch.model import state as _state
 from gripwatch.model.params import GRAVITY, Vehicle, static_wheel_loads
 from gripwatch.model.state import (
@@ -175,7 +176,7 @@ def pack_vehicle(
     return vp, wp
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def rhs_into(x, u, vp, wp, tires, road, aux, xdot):
     """dx/dt of the 14-DOF model at state ``x`` with inputs ``u``, written into ``xdot``.
 
@@ -373,7 +374,7 @@ def rhs(x, u, vp, wp, tires, road, aux):
 N_WORK = 5  # rows of the RK4 work array
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def rk4_step(x, u, dt, vp, wp, tires, road, aux, work):
     """One classical Runge-Kutta step of :func:`rhs_into`, inputs held, ``x`` updated in place.
 

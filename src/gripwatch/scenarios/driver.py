@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit
 
 from gripwatch import compiled
+from gripwatch.compiled import NO_REFCOUNT
 from gripwatch.model import state as _state
 from gripwatch.model.state import BRAKE, DRIVE, N_INPUTS, S, U
 
@@ -71,7 +72,7 @@ class CS(IntEnum):
 N_CS = len(CS)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _table(t, dt_table, values):
     k = t / dt_table
     i = int(k)
@@ -84,11 +85,45 @@ def _table(t, dt_table, values):
     return (1.0 - w) * values[i] + w * values[i + 1]
 
 
+@njit(cache=True, **NO_REFCOUNT)
+def _interp(xq, xp, fp):
+    """np.interp for one point (xp increasing, ends held). numba's np.interp boxes a scalar
+    query into an array, an allocation the driver, called every step, must not make."""
+    n = xp.shape[0]
+    if xq <= xp[0]:
+        return fp[0]
+    if xq >= xp[n - 1]:
+        return fp[n - 1]
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if xp[mid] <= xq:
+            lo = mid
+        else:
+            hi = mid
+    w = (xq - xp[lo]) / (xp[hi] - xp[lo])
+    return fp[lo] + w * (fp[hi] - fp[lo])
+
+
 @njit(cache=True)
 def driver_inputs(t, dt, x, dt_table, steer_tab, mode_tab, vref_tab, aref_tab, drive_tab,
                   brake_tab, path_x, path_y, cp, cs):
-    """The input vector at time ``t`` for state ``x``; updates the driver memory ``cs``."""
-    u = np.zeros(N_INPUTS)
+    """The input vector at time ``t`` for state ``x``, as a new array (see
+    :func:`driver_inputs_into`)."""
+    u = np.empty(N_INPUTS)
+    driver_inputs_into(t, dt, x, dt_table, steer_tab, mode_tab, vref_tab, aref_tab, drive_tab,
+                       brake_tab, path_x, path_y, cp, cs, u)
+    return u
+
+
+@njit(cache=True, **NO_REFCOUNT)
+def driver_inputs_into(t, dt, x, dt_table, steer_tab, mode_tab, vref_tab, aref_tab, drive_tab,
+                       brake_tab, path_x, path_y, cp, cs, u):
+    """The input vector at time ``t`` for state ``x``, into ``u``; updates the driver memory
+    ``cs``."""
+    for j in range(N_INPUTS):
+        u[j] = 0.0
     idx = min(max(int(t / dt_table + 0.5), 0), mode_tab.shape[0] - 1)
     mode = int(mode_tab[idx])
 
@@ -100,7 +135,7 @@ def driver_inputs(t, dt, x, dt_table, steer_tab, mode_tab, vref_tab, aref_tab, d
         yr = x[S.Y] - lr * math.sin(psi)
         look = max(cp[CP.MIN_PREVIEW], cp[CP.PREVIEW_TIME] * abs(x[S.VX]))
         xt = xr + look * math.cos(psi)
-        yt = np.interp(xt, path_x, path_y)
+        yt = _interp(xt, path_x, path_y)
         eta = math.atan2(yt - yr, xt - xr) - psi
         dist = math.hypot(xt - xr, yt - yr)
         target = math.atan(2.0 * cp[CP.WHEELBASE] * math.sin(eta) / dist)
@@ -149,4 +184,3 @@ def driver_inputs(t, dt, x, dt_table, steer_tab, mode_tab, vref_tab, aref_tab, d
             u[BRAKE + 3] = 0.5 * (1.0 - front) * torque
     else:
         cs[CS.SPEED_INTEGRAL] = 0.0
-    return u

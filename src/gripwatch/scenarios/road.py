@@ -27,6 +27,8 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
+from gripwatch.compiled import NO_REFCOUNT
+
 
 class R(IntEnum):
     MU = 0
@@ -108,7 +110,7 @@ class Road:
         return out
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def road_mu(x, y, road):
     """Peak friction coefficient of the road at earth-frame position (x, y)."""
     if x >= road[R.STEP_X]:
@@ -120,7 +122,7 @@ def road_mu(x, y, road):
     return road[R.MU]
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def road_height(x, road):
     """Road height (m, up) and its slope dz/dx at distance ``x`` along the road."""
     start = road[R.BUMP_X]
@@ -133,7 +135,7 @@ def road_height(x, road):
     return 0.5 * height * (1.0 - math.cos(phase)), slope
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def road_grade(road):
     """sin of the road's inclination (uphill in +X positive): gravity's share along it
     (computed once, when the road is packed: the model's right-hand side reads it)."""

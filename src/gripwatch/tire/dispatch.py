@@ -15,6 +15,7 @@ from __future__ import annotations
 from numba import njit
 
 from gripwatch import compiled
+from gripwatch.compiled import NO_REFCOUNT
 from gripwatch.tire import dugoff as _dugoff
 from gripwatch.tire import kinds as _kinds
 from gripwatch.tire import magic_formula as _magic_formula
@@ -28,7 +29,7 @@ compiled.refresh_cache(__file__, [_dugoff, _kinds, _magic_formula])
 _NAN = float("nan")
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def tire_forces(coef, fz, kappa, alpha, gamma, mu_road):
     """(Fx, Fy), N, of one tire at load fz, slips kappa/alpha, camber gamma, road mu_road."""
     kind = coef[KIND_INDEX]
@@ -39,7 +40,7 @@ def tire_forces(coef, fz, kappa, alpha, gamma, mu_road):
     return _NAN, _NAN
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def relaxation_lengths(coef, fz):
     """(sigma_kappa, sigma_alpha), m, at load fz (floored at SIGMA_MIN)."""
     kind = coef[KIND_INDEX]
@@ -50,7 +51,7 @@ def relaxation_lengths(coef, fz):
     return _NAN, _NAN
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def rolling_radius(coef, fz):
     """Effective rolling radius R_e, m, at load fz (unloaded value for fz <= 0)."""
     kind = coef[KIND_INDEX]

@@ -38,6 +38,7 @@ import numpy as np
 from numba import njit
 
 from gripwatch import compiled
+from gripwatch.compiled import NO_REFCOUNT
 from gripwatch.tire import kinds as _kinds
 from gripwatch.tire.kinds import (
     COEFFICIENT_LENGTH,
@@ -123,7 +124,7 @@ def dugoff_coefficients(
     return c
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def dugoff_forces(coef, fz, kappa, alpha, gamma, mu_road):
     """(Fx, Fy), N, of a Dugoff tire; ``gamma`` is ignored (no camber in the model)."""
     if not fz > 0.0:
@@ -148,13 +149,13 @@ def dugoff_forces(coef, fz, kappa, alpha, gamma, mu_road):
     return sx * f, -sy * f
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def dugoff_relaxation_lengths(coef, fz):
     """(sigma_kappa, sigma_alpha), m: the constants of the coefficient array."""
     return max(coef[DG.SIGMA_KAPPA], SIGMA_MIN), max(coef[DG.SIGMA_ALPHA], SIGMA_MIN)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def dugoff_rolling_radius(coef, fz):
     """R_e = R0 - rho/3, rho = Fz / C_z (module docstring); R0 for fz <= 0."""
     rho = fz / coef[DG.CZ] if fz > 0.0 else 0.0

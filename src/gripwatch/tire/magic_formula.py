@@ -99,6 +99,7 @@ import numpy as np
 from numba import njit
 
 from gripwatch import compiled
+from gripwatch.compiled import NO_REFCOUNT
 from gripwatch.tire import kinds as _kinds
 from gripwatch.tire.kinds import COEFFICIENT_LENGTH, KIND_INDEX, KIND_MAGIC_FORMULA, SIGMA_MIN
 from gripwatch.tire.tir import TirFile
@@ -333,7 +334,7 @@ def pack_magic_formula(tir: TirFile) -> np.ndarray:
     return c
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _sign(x):
     if x > 0.0:
         return 1.0
@@ -342,13 +343,13 @@ def _sign(x):
     return 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _magic_curve(b, c, d, e, x):
     """D sin(C atan(B x - E (B x - atan(B x)))), eq. (4.E9) for Fx0, (4.E19) for Fy0."""
     return d * math.sin(c * math.atan(_curvature_arg(b * x, e)))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _weight(b, c, e, x, shift):
     """Combined-slip weight G = cos(C atan(B x - E(...))) / cos(same at the shift), >= 0."""
     g = _cos_c_atan(c, _curvature_arg(b * x, e))
@@ -357,7 +358,7 @@ def _weight(b, c, e, x, shift):
     return g if g > 0.0 else 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _curvature_arg(bx, e):
     """B x - E (B x - atan(B x)), the argument of the outer atan of the Magic Formula."""
     if e == 0.0:
@@ -365,7 +366,7 @@ def _curvature_arg(bx, e):
     return bx - e * (bx - math.atan(bx))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _cos_c_atan(c, y):
     """cos(C atan(y)); for C = 1 the identity cos(atan y) = 1/sqrt(1 + y^2) saves two calls."""
     if c == 1.0:
@@ -373,7 +374,7 @@ def _cos_c_atan(c, y):
     return math.cos(c * math.atan(y))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _sin_n_atan(n, x):
     """sin(n atan(x)); for n = 2 (MF 5.2's cornering stiffness) sin(2 atan x) = 2x/(1+x^2)."""
     if n == 2.0:
@@ -381,7 +382,7 @@ def _sin_n_atan(n, x):
     return math.sin(n * math.atan(x))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def mf_own_friction(coef, fz):
     """The tire's own peak friction (mu_x, mu_y) at load fz and zero camber (eq. 4.E13, 4.E23)."""
     fz0 = coef[MF.FZ0]
@@ -391,7 +392,7 @@ def mf_own_friction(coef, fz):
     return max(mux, 0.0), max(muy, 0.0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def mf_friction_ratios(coef, fz, mu_road):
     """(lambda_x, lambda_y) that scale the tire to the road: mu_road / own friction."""
     if not mu_road >= 0.0:
@@ -402,7 +403,7 @@ def mf_friction_ratios(coef, fz, mu_road):
     return lam_x, lam_y
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def mf_longitudinal_stiffness(coef, fz):
     """K_x = dFx0/dkappa at kappa_x = 0, N per unit slip (eq. 4.E15)."""
     fz0 = coef[MF.FZ0]
@@ -410,7 +411,7 @@ def mf_longitudinal_stiffness(coef, fz):
     return fz * (coef[MF.KX1] + coef[MF.KX2] * dfz) * math.exp(coef[MF.KX3] * dfz)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def mf_cornering_stiffness(coef, fz, gamma):
     """K_y = dFy0/dalpha at alpha_y = 0, N/rad, negative for a normal tire (eq. 4.E25)."""
     fz0 = coef[MF.FZ0]
@@ -420,7 +421,7 @@ def mf_cornering_stiffness(coef, fz, gamma):
             * (1.0 - coef[MF.KY3] * abs(g)))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _pure_slip(coef, fz, kappa, alpha, g, lam_x, lam_y):
     """Load- and camber-dependent pure-slip factors (gamma and alpha already mirrored).
 
@@ -469,19 +470,19 @@ def _pure_slip(coef, fz, kappa, alpha, g, lam_x, lam_y):
             muy, dfz)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _ex(coef, ex0, kappa_x):
     ex = ex0 * (1.0 - coef[MF.EX4] * _sign(kappa_x))  # eq. (4.E14)
     return ex if ex < 1.0 else 1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _ey(ey0, ey_camber, ey_asym, alpha_y):
     ey = ey0 * (ey_camber - ey_asym * _sign(alpha_y))  # eq. (4.E24)
     return ey if ey < 1.0 else 1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def mf_forces(coef, fz, kappa, alpha, gamma, mu_road):
     """Combined-slip (Fx, Fy), N, of a Magic Formula tire (module docstring).
 
@@ -550,7 +551,7 @@ def mf_forces(coef, fz, kappa, alpha, gamma, mu_road):
     return fx, fy * mirror
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _cap_to_ellipse(fx, fy, fx_limit, fy_limit):
     """Scale (fx, fy) back onto the friction ellipse of semi-axes fx_limit, fy_limit if outside.
 
@@ -572,7 +573,7 @@ def _cap_to_ellipse(fx, fy, fx_limit, fy_limit):
     return fx, fy
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def mf_pure_slip_forces(coef, fz, kappa, alpha, gamma, mu_road):
     """Pure-slip (Fx0(kappa), Fy0(alpha)), N: each evaluated as if the other slip were 0."""
     if not fz > 0.0:
@@ -588,7 +589,7 @@ def mf_pure_slip_forces(coef, fz, kappa, alpha, gamma, mu_road):
     return fx0, fy0 * mirror
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def mf_shifts(coef, fz, gamma, mu_road):
     """(S_Hx, S_Hy, S_Vx, S_Vy) of the pure-slip curves, in the mounted tire's axes.
 
@@ -605,7 +606,7 @@ def mf_shifts(coef, fz, gamma, mu_road):
     return kappa_x, alpha_y * mirror, svx, svy * mirror
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def mf_relaxation_lengths(coef, fz):
     """(sigma_kappa, sigma_alpha), m, at zero camber, floored at SIGMA_MIN.
 
@@ -634,7 +635,7 @@ def mf_relaxation_lengths(coef, fz):
     return max(sk, SIGMA_MIN), max(sa, SIGMA_MIN)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def mf_rolling_radius(coef, fz):
     """Effective rolling radius, m (MF-Tyre 5.2/6.1 manual; Pacejka 2012 sec. 4.3.2).
 

@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from gripwatch import compiled
+from gripwatch.compiled import NO_REFCOUNT
 from gripwatch.tire import dispatch as _dispatch
 from gripwatch.tire import dugoff as _dugoff
 from gripwatch.tire import kinds as _kinds
@@ -54,7 +55,7 @@ def _mu_arg(mu_road: float | None) -> float:
     return TIRE_OWN_FRICTION if mu_road is None else float(mu_road)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _evaluate_many(coef, fz, kappa, alpha, gamma, mu, pure, fx, fy):
     for i in range(fz.size):
         if pure:
