@@ -538,12 +538,12 @@ def run_kernel(
     x, cov, p, q, r_diag, gate, var_bounds, ws, status, u_prev,
     rls_theta, rls_p, radius_free, pf_state, pf_last_point, pf_scratch, pf_marg, pf_p, mus,
     cfg, clock, wheel_slip,
-    fz, fz_jac, fz_std, jac_cols, ltr_grad, fy_split, status_counts,
+    fz, fz_jac, fz_std, jac_cols, nf_scratch, fz_cov, fy_split, status_counts,
     mass_state, mass_p, p_loads, loads_nominal, mass_scratch, nf_pitch,
     out_x, out_var, out_fz, out_fz_std, out_mu_used, out_mu, out_mu_std, out_misc, out_slip,
 ):
-    """Run samples ``k0 .. k1-1`` in place (inputs indexed [sample, quantity], outputs
-    [quantity, sample]).
+    """Run samples ``k0 .. k1-1`` in place (inputs indexed [sample, quantity]; outputs
+    [quantity, sample], but ``out_x`` and ``out_var`` [sample, state]).
 
     The filter state (``x``, ``cov``, workspaces), the friction estimators' states and
     ``clock`` carry over between calls, so running a log in pieces gives the same result.
@@ -665,14 +665,15 @@ def run_kernel(
             nf.normal_forces_dynamic(x, steer, p_loads, fz, fz_jac, nf_pitch, dt)
         else:
             nf.normal_forces(x, steer, p_loads, fz, fz_jac)
-        nf.normal_force_std(x, cov, p_loads, fz, fz_jac, jac_cols, cfg[C_TRANSFER_STD],
-                            cfg[C_STATIC_STD], fz_std)
+        nf.load_covariance(cov, fz_jac, jac_cols, nf_scratch, fz_cov)
+        nf.normal_force_std_of(fz_cov, p_loads, fz, cfg[C_TRANSFER_STD], cfg[C_STATIC_STD],
+                               fz_std)
         # a normal force never pulls: past lift-off the linear load transfer would go below
         # zero (and the LTR past +-1), the ground holds the wheel at zero
         for i in range(4):
             if fz[i] < 0.0:
                 fz[i] = 0.0
-        ltr, ltr_std = nf.load_transfer_ratio(fz, cov, fz_jac, jac_cols, ltr_grad)
+        ltr, ltr_std = nf.load_transfer_ratio_of(fz, fz_cov)
         lam = math.exp(-dt / cfg[C_RLS_TAU]) if dt > 0.0 else 1.0
         # each wheel's theoretical slips first: the lateral split below uses them
         for i in range(4):
@@ -845,8 +846,8 @@ def run_kernel(
                     value = out_mu[best, k]
                 p[P.MU_PRIOR_FL + i] = max(value, 0.1)
         for j in range(N_STATES):
-            out_x[j, k] = x[j]
-            out_var[j, k] = max(cov[j, j], 0.0)
+            out_x[k, j] = x[j]
+            out_var[k, j] = max(cov[j, j], 0.0)
         # What the filter's covariance does not carry, in the reported sigmas (the model's
         # own error, as the normal forces' transfer_rel_std): the roll and pitch angles and
         # the LTR are off by the error of the mass, CG height and roll/pitch stiffness
@@ -856,8 +857,8 @@ def run_kernel(
         # share from the normal forces' (anti-correlated across the axle: one transfer)
         rel = cfg[C_TRANSFER_STD]
         attitude_var = cfg[C_ATTITUDE_STD] ** 2
-        out_var[S.ROLL, k] += (rel * x[S.ROLL]) ** 2 + attitude_var
-        out_var[S.PITCH, k] += (rel * x[S.PITCH]) ** 2 + attitude_var
+        out_var[k, S.ROLL] += (rel * x[S.ROLL]) ** 2 + attitude_var
+        out_var[k, S.PITCH] += (rel * x[S.PITCH]) ** 2 + attitude_var
         for a in range(2):
             il = 2 * a
             ir = il + 1
@@ -868,8 +869,8 @@ def run_kernel(
                          if both > 1.0 else 0.5)
             total = fy_split[0, il] + fy_split[0, ir]
             for i in (il, ir):
-                out_x[S.FY_FL + i, k] = fy_split[0, i]
-                out_var[S.FY_FL + i, k] = (max(fy_split[1, i], 0.0) + fy_split[2, i]
+                out_x[k, S.FY_FL + i] = fy_split[0, i]
+                out_var[k, S.FY_FL + i] = (max(fy_split[1, i], 0.0) + fy_split[2, i]
                                            + (total * share_std) ** 2)
         for i in range(4):
             if radius_free[1, i] > 0.0:
@@ -882,8 +883,8 @@ def run_kernel(
                 # Application), which its one-sigma takes in
                 dr = EFFECTIVE_RADIUS_SHARE * (fz[i] - p_loads[P.FZ0_FL + i]) / p[
                     P.TIRE_STIFFNESS]
-                out_x[S.RADIUS_FL + i, k] = radius_free[0, i]
-                out_var[S.RADIUS_FL + i, k] = _slip_radius_var(radius_free, i, cfg) + dr * dr
+                out_x[k, S.RADIUS_FL + i] = radius_free[0, i]
+                out_var[k, S.RADIUS_FL + i] = _slip_radius_var(radius_free, i, cfg) + dr * dr
         vx = x[S.VX]
         vy = x[S.VY]
         v2 = vx * vx + vy * vy
@@ -946,10 +947,11 @@ class _Outputs:
     """Preallocated per-sample outputs of the kernel."""
 
     def __init__(self, n: int):
-        # quantity by sample (each quantity's samples contiguous: a column of the estimate
-        # log without a strided copy)
-        self.x = np.empty((N_STATES, n))
-        self.var = np.empty((N_STATES, n))  # the states' variances (their sqrt: once, here)
+        # the states by sample: the kernel writes a sample's 40 states and variances
+        # contiguously (by quantity, 80 stores into as many pages per sample cost 0.8 us of
+        # the 12 us step); the other outputs by quantity, each a column of the estimate log
+        self.x = np.empty((n, N_STATES))
+        self.var = np.empty((n, N_STATES))  # the states' variances (their sqrt: once, here)
         self.fz = np.empty((4, n))
         self.fz_std = np.empty((4, n))
         self.mu_used = np.empty((4, n))
@@ -961,13 +963,13 @@ class _Outputs:
     def columns(self, t: np.ndarray, identified_std: float) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {"t": t}
         for name, idx in _STATE_COLUMNS:
-            out[name] = self.x[idx]
-            out[name + "_std"] = np.sqrt(self.var[idx])
+            out[name] = np.ascontiguousarray(self.x[:, idx])
+            out[name + "_std"] = np.sqrt(self.var[:, idx])
         for group, base in (("omega", S.OMEGA_FL), ("radius", S.RADIUS_FL), ("fx", S.FX_FL),
                             ("fy", S.FY_FL)):
             for i, w in enumerate(WHEEL_NAMES):
-                out[f"{group}_{w}"] = self.x[base + i]
-                out[f"{group}_{w}_std"] = np.sqrt(self.var[base + i])
+                out[f"{group}_{w}"] = np.ascontiguousarray(self.x[:, base + i])
+                out[f"{group}_{w}_std"] = np.sqrt(self.var[:, base + i])
         for i, w in enumerate(WHEEL_NAMES):
             out[f"fz_{w}"] = self.fz[i]
             out[f"fz_{w}_std"] = self.fz_std[i]
@@ -995,8 +997,8 @@ class _Outputs:
 
     def row(self, k: int, t: float, identified_std: float) -> dict[str, Any]:
         """Row ``k`` as a dict of Python scalars, same names and order as :meth:`columns`."""
-        x = self.x[:, k].tolist()
-        sd = np.sqrt(self.var[:, k]).tolist()
+        x = self.x[k].tolist()
+        sd = np.sqrt(self.var[k]).tolist()
         fz = self.fz[:, k].tolist()
         fz_sd = self.fz_std[:, k].tolist()
         mu = self.mu[:, k].tolist()
@@ -1106,7 +1108,8 @@ class Estimator:
         self.fz_std = np.empty(4)
         self.jac_cols = np.empty(nf.N_JAC, dtype=np.int64)
         nf.jacobian_states(self.jac_cols)
-        self.ltr_grad = np.empty(nf.N_JAC)
+        self.nf_scratch = np.empty((nf.N_JAC + 4, nf.N_JAC))  # nf.load_covariance's
+        self.fz_cov = np.empty((4, 4))  # the wheel loads' covariance, as the filter's implies
         self.fy_split = np.zeros((3, 4))  # force, its variance, the split's bias variance
         # the mass: observable where each wheel's force follows from eq. (7), i.e. with the
         # wheel speeds and all the torques; else it stays the vehicle file's
@@ -1189,8 +1192,8 @@ class Estimator:
             self.rls_theta, self.rls_p, self.radius_free, self.pf_state, self.pf_last_point,
             self.pf_scratch, self.pf_marg,
             self.pf_p, self.mus, self.cfg, self.clock, self.wheel_slip,
-            self.fz, self.fz_jac, self.fz_std, self.jac_cols, self.ltr_grad, self.fy_split,
-            self.status_counts,
+            self.fz, self.fz_jac, self.fz_std, self.jac_cols, self.nf_scratch, self.fz_cov,
+            self.fy_split, self.status_counts,
             self.mass_state, self.mass_p, self.p_loads, self.loads_nominal, self.mass_scratch,
             self.nf_pitch,
             out.x, out.var, out.fz, out.fz_std, out.mu_used, out.mu, out.mu_std, out.misc,
