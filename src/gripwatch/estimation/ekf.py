@@ -40,24 +40,23 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
   pulling.
 - Dropouts: a NaN in ``z`` skips that measurement.
 
-Speed (benchmarks/run.py): about 8.6 us per 100 Hz sample on an Intel Xeon (3.6 predict +
-4.8 update, with F's rows applied twice), 11.6-12.2 on an AMD EPYC (there 5.3 predict, whose
-two sparse passes took 1.6 each and the transpose 0.5, timed apart, and 6.0 update). On the
-EPYC the prediction as ``D P D + ...`` takes 5.3-5.4 us against 5.9 for the two passes,
-timed alternately (the Jacobian 0.6, ``G`` 0.8, the scatter into P's 25 columns 0.8).
-The update's scalar rows are applied to P four at a time (``_apply_pending``: their Joseph
-terms held as (K, T, b) and each later row's ``P h'`` corrected for the pending ones), one
-pass over P per group; the last group forms only the upper triangle, then mirrored. That
-pass is now compute-bound (about 190 ns per row of 38 x 38, before the 39th state). Measured
-and dropped: loops over a triangle with a start index not known to be >= 0 (numba's
-negative-index test stops their vectorisation: slower), a compile-time-constant N in the
-prediction's row combinations and an upper-triangle second pass (both no faster), six rows
-per pass (no faster per row), BLAS (one GEMM over all rows plus the corrections: no faster
-at this size), the upper triangle for every group with ``P h'`` read from it (13.0 against
-12.2 us: the column reads are strided), and every row of an update held pending to one pass
-over the upper triangle at its end, ``P h'`` read from the rows of the P it started from
-(6.6-6.8 us against 5.7-5.9: each row's corrections for the rows before it cost more than
-the passes saved).
+Speed (benchmarks/run.py; README, "Performance"): 8.5-9.2 us per 100 Hz sample on an AMD
+EPYC, 4.1-4.3 of it the prediction and 4.2-4.4 the update (timed apart). Before the
+prediction's ``D P D + ...`` form and the kernels' compilation without reference counting
+(``compiled.NO_REFCOUNT``) it took 11.6-12.2 us there (5.3-5.9 prediction, F's rows applied
+twice, each pass 1.6 us and the transpose between them 0.5; 5.7-6.0 update) and 8.6 on an
+Intel Xeon. The update's scalar rows are applied to P four at a time (``_apply_pending``:
+their Joseph terms held as (K, T, b) and each later row's ``P h'`` corrected for the pending
+ones), one pass over whole rows of P per group (0.57 us), then P mirrored to exact symmetry
+(0.55 us). Measured and dropped: loops over a triangle with a start index not known to be
+>= 0 (numba's negative-index test stops their vectorisation: slower); loops over the 25
+rows of A's block and the 15 after it apart (2.4 times the time of one loop over 40: LLVM
+vectorises 16 wide and leaves the rest scalar); the last group on the upper triangle only
+(slower than whole rows and the mirror); six rows per pass (no faster per row); BLAS (one
+GEMM over all rows plus the corrections: no faster at this size); the upper triangle for
+every group with ``P h'`` read from it (the column reads are strided); and every row of an
+update held pending to one pass over the upper triangle at its end (each row's corrections
+for the rows before it cost more than the passes saved).
 
 All kernels work in place on preallocated arrays (:func:`make_workspace`) and allocate nothing
 per step. ``predict_numpy`` / ``update_numpy`` do the same arithmetic with dense numpy
