@@ -138,6 +138,20 @@ class SimulationError(RuntimeError):
     """The integration diverged or the inputs are unusable."""
 
 
+def _check_path(path_x: np.ndarray, path_y: np.ndarray) -> None:
+    """A path to follow: as many y as x, finite, x non-decreasing (the driver interpolates y
+    at a preview x, compiled, without checks of its own)."""
+    if path_x.ndim != 1 or path_x.shape != path_y.shape:
+        raise SimulationError(f"the scenario's path has {path_x.size} x and {path_y.size} y "
+                              "points: they must pair up")
+    if not (np.all(np.isfinite(path_x)) and np.all(np.isfinite(path_y))):
+        raise SimulationError("the scenario's path holds a NaN or infinite point")
+    if np.any(np.diff(path_x) < 0.0):
+        k = int(np.flatnonzero(np.diff(path_x) < 0.0)[0]) + 1
+        raise SimulationError(f"the scenario's path x decreases at point {k} "
+                              f"({path_x[k - 1]:g} -> {path_x[k]:g} m): it must not")
+
+
 def tire_coefficients(vehicle: Vehicle) -> np.ndarray:
     """(4, n) coefficient rows of the vehicle's tire, mirrored for the right-hand side."""
     prop = vehicle.tire.property_file
@@ -245,6 +259,8 @@ def run_scenario(scenario: Scenario, vehicle: Vehicle, *, rate: float = 100.0,
     cs[CS.STEER] = scenario.steer[0]
     path_x = scenario.path_x if scenario.follows_path else np.zeros(2)
     path_y = scenario.path_y if scenario.follows_path else np.zeros(2)
+    if scenario.follows_path:
+        _check_path(path_x, path_y)
 
     n_steps = int(round(scenario.duration / dt))
     n_samples = (n_steps - 1) // decimation + 1

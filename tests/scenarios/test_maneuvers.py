@@ -148,3 +148,37 @@ def test_dugoff_tire_vehicle(vehicle, tmp_path):
     frame = simulate("ramp-steer", mu=0.5, vehicle=car, noise=False, duration=15.0)
     ay = frame["true_ay"].to_numpy() / GRAVITY
     assert 0.42 < ay.max() < 0.53
+
+
+def test_the_drivers_path_interpolation_is_numpys():
+    """The driver interpolates its path without numba's np.interp (which allocates per call):
+    the same values, ends held, of repeated x the last point's, NaN for NaN."""
+    from gripwatch.scenarios.driver import _interp
+
+    rng = np.random.default_rng(3)
+    xp = np.sort(rng.uniform(0.0, 100.0, 60))
+    fp = rng.normal(size=60)
+    for xq in np.concatenate([rng.uniform(-10.0, 110.0, 500), xp]):
+        assert _interp(xq, xp, fp) == pytest.approx(np.interp(xq, xp, fp), abs=1e-12)
+    xr = np.array([1.0, 1.0, 2.0, 2.0, 3.0])
+    fr = np.array([5.0, 6.0, 7.0, 8.0, 9.0])
+    for xq in (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0):
+        assert _interp(xq, xr, fr) == np.interp(xq, xr, fr)
+    assert math.isnan(_interp(math.nan, xr, fr))
+    assert _interp(math.nan, np.array([1.0]), np.array([4.0])) == 4.0
+
+
+def test_a_path_that_cannot_be_followed_is_refused(vehicle):
+    import dataclasses
+
+    from gripwatch.simulation import SimulationError, build_scenario
+
+    lane = build_scenario("lane-change", mu=0.8, vehicle=vehicle)
+    bad_x = lane.path_x.copy()
+    bad_x[10] = bad_x[9] - 1.0
+    for path_x, path_y, words in ((bad_x, lane.path_y, "decreases at point 10"),
+                                  (lane.path_x, lane.path_y[:-1], "must pair up"),
+                                  (lane.path_x, lane.path_y * np.nan, "NaN")):
+        with pytest.raises(SimulationError, match=words):
+            simulate(dataclasses.replace(lane, path_x=path_x, path_y=path_y), vehicle=vehicle,
+                     noise=False)

@@ -131,10 +131,11 @@ _V_K = 4  # workspace vector rows: gains, T = total K - b, and b of the pending 
 _V_T = _V_K + _GROUP
 _V_B = _V_T + _GROUP
 _N_VECS = _V_B + _GROUP
-# Workspace: (matrices (4, N, N): A, G = E P, D G' dt, E G' dt^2 (see predict);
-# vectors (_N_VECS, N): xdot, b (F's diagonal in predict), K, row values, then the pending
-# rows' K, T, b; ints: CSR pattern of A, measurement-row indices, consecutive-rejection
-# counters, the update counter, A's rows with off-diagonal terms).
+# Workspace: (matrices (4, N, N): A, G = E P, G', E G' (see predict);
+# vectors (_N_VECS, N): xdot, b (F's diagonal in predict), F's diagonal times dt (predict),
+# row values, then the pending rows' K, T, b; ints: CSR pattern of A, measurement-row
+# indices, consecutive-rejection counters, the update counter, A's rows with off-diagonal
+# terms: how many, the leading ones).
 _I_PTR = 0
 _I_COL = N_STATES + 1
 _I_IDX = _I_COL + N_STATES * N_STATES
@@ -336,7 +337,7 @@ def _bound_diagonal(P, var_bounds):
 def _clamp_state(x, p):
     r0 = p[34]
     for i in range(4):
-        k = 13 + i
+        k = S.RADIUS_FL + i
         if x[k] < 0.7 * r0:
             x[k] = 0.7 * r0
         elif x[k] > 1.1 * r0:
@@ -655,7 +656,7 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
             vecs[_V_T + pending, c] = total * kc - b[c]
             vecs[_V_B + pending, c] = b[c]
         pending += 1
-    # the last group: the upper triangle, mirrored (P exactly symmetric)
+    # the last group over whole rows, then P mirrored (exactly symmetric)
     _apply_pending(P, vecs, pending, False)
     _mirror_upper(P)
     _bound_diagonal(P, var_bounds)

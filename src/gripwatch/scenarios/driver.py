@@ -87,13 +87,15 @@ def _table(t, dt_table, values):
 
 @njit(cache=True, **NO_REFCOUNT)
 def _interp(xq, xp, fp):
-    """np.interp for one point (xp increasing, ends held). numba's np.interp boxes a scalar
-    query into an array, an allocation the driver, called every step, must not make."""
+    """np.interp for one point: xp non-decreasing (of a repeated xp, the last point's fp, as
+    np.interp), the ends held, NaN for a NaN query. numba's np.interp boxes a scalar query into
+    an array, an allocation the driver, called every step, must not make."""
     n = xp.shape[0]
-    if xq <= xp[0]:
-        return fp[0]
-    if xq >= xp[n - 1]:
+    if n == 1 or xq >= xp[n - 1]:
         return fp[n - 1]
+    if xq < xp[0]:
+        return fp[0]
+    # the last lo with xp[lo] <= xq: then xp[lo + 1] > xq
     lo = 0
     hi = n - 1
     while hi - lo > 1:
@@ -102,8 +104,11 @@ def _interp(xq, xp, fp):
             lo = mid
         else:
             hi = mid
-    w = (xq - xp[lo]) / (xp[hi] - xp[lo])
-    return fp[lo] + w * (fp[hi] - fp[lo])
+    span = xp[hi] - xp[lo]
+    if not span > 0.0:  # only a NaN query gets here
+        return xq
+    slope = (fp[hi] - fp[lo]) / span
+    return slope * (xq - xp[lo]) + fp[lo]  # numpy's order of operations
 
 
 @njit(cache=True)
