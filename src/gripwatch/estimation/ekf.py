@@ -205,37 +205,60 @@ def rejection_counts(ws) -> np.ndarray:
 # numba kernels
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
-def _sparse_rows_times(a, src, dst, iwork):
-    """dst[i] = sum_{j in pattern(i), j != i} a[i, j] src[j] for A's rows i < m that hold
-    its off-diagonal terms; the non-zeros four at a time, so that each pass over a row does
-    four multiply-adds per load and store of dst."""
-    n = src.shape[1]
-    for r in range(iwork[_I_NROWS]):
-        i = r
-        start = iwork[_I_PTR + i]
-        stop = iwork[_I_PTR + i + 1]
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, inline="always",
+      **NO_REFCOUNT)
+def _sparse_combination(P, idx, val, nnz, out):
+    """out = sum_jj val[jj] P[idx[jj]] over jj < nnz (``P h'`` for a sparse row h of P
+    symmetric; a row of ``E P`` for a row of A); the terms four at a time, so that each pass
+    over ``out`` does four multiply-adds per load and store."""
+    n = P.shape[1]
+    jj = 0
+    if nnz >= 4:
+        r1 = idx[0]
+        r2 = idx[1]
+        r3 = idx[2]
+        r4 = idx[3]
+        v1 = val[0]
+        v2 = val[1]
+        v3 = val[2]
+        v4 = val[3]
         for c in range(n):
-            dst[r, c] = 0.0
-        kk = start
-        while kk + 4 <= stop:
-            j1 = iwork[_I_COL + kk]
-            j2 = iwork[_I_COL + kk + 1]
-            j3 = iwork[_I_COL + kk + 2]
-            j4 = iwork[_I_COL + kk + 3]
-            a1 = a[i, j1]
-            a2 = a[i, j2]
-            a3 = a[i, j3]
-            a4 = a[i, j4]
-            for c in range(n):
-                dst[r, c] += a1 * src[j1, c] + a2 * src[j2, c] + a3 * src[j3, c] + a4 * src[j4, c]
-            kk += 4
-        while kk < stop:
-            j1 = iwork[_I_COL + kk]
-            a1 = a[i, j1]
-            for c in range(n):
-                dst[r, c] += a1 * src[j1, c]
-            kk += 1
+            out[c] = v1 * P[r1, c] + v2 * P[r2, c] + v3 * P[r3, c] + v4 * P[r4, c]
+        jj = 4
+    else:
+        for c in range(n):
+            out[c] = 0.0
+    while jj + 4 <= nnz:
+        r1 = idx[jj]
+        r2 = idx[jj + 1]
+        r3 = idx[jj + 2]
+        r4 = idx[jj + 3]
+        v1 = val[jj]
+        v2 = val[jj + 1]
+        v3 = val[jj + 2]
+        v4 = val[jj + 3]
+        for c in range(n):
+            out[c] += v1 * P[r1, c] + v2 * P[r2, c] + v3 * P[r3, c] + v4 * P[r4, c]
+        jj += 4
+    while jj < nnz:
+        r1 = idx[jj]
+        v1 = val[jj]
+        for c in range(n):
+            out[c] += v1 * P[r1, c]
+        jj += 1
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
+def _sparse_rows_times(a, src, dst, iwork, val):
+    """dst[i] = sum_{j in pattern(i), j != i} a[i, j] src[j] for A's rows i < m that hold
+    its off-diagonal terms (:func:`_sparse_combination` on each; ``val`` is scratch of N)."""
+    for i in range(iwork[_I_NROWS]):
+        start = iwork[_I_PTR + i]
+        nnz = iwork[_I_PTR + i + 1] - start
+        cols = iwork[_I_COL + start:_I_COL + start + nnz]
+        for kk in range(nnz):
+            val[kk] = a[i, cols[kk]]
+        _sparse_combination(src, cols, val, nnz, dst[i])
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
@@ -276,11 +299,11 @@ def predict(x, P, u, p, q, dt, var_bounds, ws):
     for i in range(n):
         d[i] = 1.0 + a[i, i] * dt
         ddt[i] = d[i] * dt
-    _sparse_rows_times(a, P, g, iwork)
+    _sparse_rows_times(a, P, g, iwork, vecs[3])
     for r in range(m):
         for c in range(n):
             gt[c, r] = g[r, c]  # G' (N x m); its columns >= m stay 0
-    _sparse_rows_times(a, gt, egt, iwork)  # E G' (m x N, 0 beyond column m)
+    _sparse_rows_times(a, gt, egt, iwork, vecs[3])  # E G' (m x N, 0 beyond column m)
     # One pass: P := D P D + dt (G D + D G') + dt^2 E G'. The loops run over whole rows of N:
     # LLVM vectorises a loop by 16 and leaves the rest scalar, so loops over the blocks
     # 0..m-1 (25) and m..N-1 (15) apart took 2.4 times as long.
@@ -468,47 +491,6 @@ def _apply_pending(P, vecs, pending, upper_only):
             c0 = i if upper_only else 0
             for c in range(c0, N_STATES):
                 P[i, c] += ki * vecs[_V_T + j, c] - bi * vecs[_V_K + j, c]
-
-
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
-def _sparse_combination(P, idx, val, nnz, out):
-    """out = sum_jj val[jj] P[idx[jj]] (= P h' for a sparse row h, P symmetric); the terms
-    four at a time, so that each pass over ``out`` does four multiply-adds per load and store."""
-    n = P.shape[1]
-    jj = 0
-    if nnz >= 4:
-        r1 = idx[0]
-        r2 = idx[1]
-        r3 = idx[2]
-        r4 = idx[3]
-        v1 = val[0]
-        v2 = val[1]
-        v3 = val[2]
-        v4 = val[3]
-        for c in range(n):
-            out[c] = v1 * P[r1, c] + v2 * P[r2, c] + v3 * P[r3, c] + v4 * P[r4, c]
-        jj = 4
-    else:
-        for c in range(n):
-            out[c] = 0.0
-    while jj + 4 <= nnz:
-        r1 = idx[jj]
-        r2 = idx[jj + 1]
-        r3 = idx[jj + 2]
-        r4 = idx[jj + 3]
-        v1 = val[jj]
-        v2 = val[jj + 1]
-        v3 = val[jj + 2]
-        v4 = val[jj + 3]
-        for c in range(n):
-            out[c] += v1 * P[r1, c] + v2 * P[r2, c] + v3 * P[r3, c] + v4 * P[r4, c]
-        jj += 4
-    while jj < nnz:
-        r1 = idx[jj]
-        v1 = val[jj]
-        for c in range(n):
-            out[c] += v1 * P[r1, c]
-        jj += 1
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
