@@ -327,7 +327,8 @@ class EstimatorTuning:
 # the kernel
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, inline="always",
+      **NO_REFCOUNT)
 def _wheel_slip(i, x, cov, steer, p, omega_meas, omega_var, rad, rad_var):
     """Theoretical slips of wheel i (eq. 18-21 corrected) and their variances.
 
@@ -365,7 +366,8 @@ SLIP_DIRECTION_FLOOR = 0.02
 as lateral: the slip estimates' noise (a few thousandths) must not turn it at will."""
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, inline="always",
+      **NO_REFCOUNT)
 def _lateral_direction(slip_x, slip_y, pf_p):
     """Share of a tire's force that is lateral, from the direction of its slip: ``|c_y s_y| /
     |(c_x s_x, c_y s_y)|`` with the peak-friction prior's stiffnesses per unit load.
@@ -389,7 +391,8 @@ def _lateral_direction(slip_x, slip_y, pf_p):
     return math.sqrt(ey * ey + e0 * e0) / math.sqrt(ex * ex + ey * ey + e0 * e0)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, inline="always",
+      **NO_REFCOUNT)
 def _brush_force(c, f, a):
     """Lateral brush force (N) and its slopes d/da, d/df at slip angle ``a`` (rad) of a tire of
     linear stiffness ``c`` (N/rad) and sliding force ``f`` (N): ``f (1 - (1 - c a / (3
@@ -454,7 +457,8 @@ def _brush_axle_share(total, c_l, c_r, f_l, f_r, slip):
     return fy_l / max(fy_l + fy_r, 1e-12)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, inline="always",
+      **NO_REFCOUNT)
 def _slip_radius_var(radius_free, i, cfg):
     """m^2, the variance of the radius wheel i's slips take (``radius_learn_time``)."""
     if radius_free[1, i] >= cfg[C_RADIUS_LEARNT]:

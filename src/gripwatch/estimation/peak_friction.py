@@ -437,7 +437,7 @@ def shape(x: float, s: int) -> tuple[float, float]:
     return _brush_dugoff(x, SHAPES[s, 0])
 
 
-@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
+@njit(cache=True, error_model="numpy", inline="always", **NO_REFCOUNT)
 def theoretical_slip(vx_wheel: float, vy_wheel: float, omega: float, radius: float
                      ) -> tuple[float, float]:
     """Theoretical slips ``(s_x, s_y)`` of a wheel from its own velocity in its frame.

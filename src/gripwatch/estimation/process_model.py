@@ -815,14 +815,16 @@ def slip_steer(u, p):
     return s
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, inline="always",
+      **NO_REFCOUNT)
 def tire_steer(x, u, p):
     """The front wheels' angle (rad) in their tire slips: :func:`slip_steer` less the
     steering sensor's offset, the state ``bias_steer``."""
     return slip_steer(u, p) - x[_BD]
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, inline="always",
+      **NO_REFCOUNT)
 def wheel_frame_velocity(i, x, steer, p):
     """Wheel i's steer cosine and sine and its centre's velocity in its own frame:
     ``(cos, sin, v_x, v_y)`` (m/s), from the body's ``(vx - y_i r, vy + x_i r)`` rotated by

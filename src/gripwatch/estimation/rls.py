@@ -40,7 +40,8 @@ from gripwatch.compiled import NO_REFCOUNT
 from gripwatch.model.params import GRAVITY
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, inline="always",
+      **NO_REFCOUNT)
 def rls_update(theta: float, p: float, y: float, phi: float, forgetting: float,
                p_max: float) -> tuple[float, float]:
     """One step of eq. (24)-(26) for a scalar parameter; returns (theta, P)."""
