@@ -93,7 +93,7 @@ def test_steady_cornering_load_transfer_closed_form(vehicle, model_params):
     assert closed < transfer < 1.3 * closed
     assert abs(fz.sum() - m * GRAVITY) < 1e-3 * m * GRAVITY
     fz, jac = loads(x, 0.0, p)
-    ltr, ltr_std = load_transfer_ratio(fz, np.eye(N_STATES) * 1e-6, jac, COLS, np.empty(N_JAC))
+    ltr, ltr_std = load_transfer_ratio(fz, np.eye(N_STATES) * 1e-6, jac, COLS)
     assert ltr == pytest.approx(2 * transfer / fz.sum(), rel=1e-12)
     assert ltr > 0.0 and ltr_std > 0.0
 

@@ -235,7 +235,8 @@ def load_covariance(cov: np.ndarray, jac: np.ndarray, cols: np.ndarray, scratch:
     the states ``cols``, into ``w``; ``scratch`` is (N_JAC + 4, N_JAC).
 
     Dense over the N_JAC states, without branches: the sub-covariance gathered once, then two
-    small products (three times faster than one pass per wheel skipping the zeros).
+    small products. With the loads' sigmas and the LTR's from it, 560 ns a sample against 810
+    for a pass per wheel and one for the LTR, each skipping the zeros by branch.
     """
     for a in range(N_JAC):
         ca = cols[a]
@@ -303,10 +304,10 @@ def normal_force_std(x: np.ndarray, cov: np.ndarray, p: np.ndarray, fz: np.ndarr
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
-def load_transfer_ratio(fz: np.ndarray, cov: np.ndarray, jac: np.ndarray, cols: np.ndarray,
-                        g: np.ndarray) -> tuple[float, float]:
-    """LTR and its one-sigma (:func:`load_transfer_ratio_of`) from the state covariance;
-    ``g`` is unused (kept for callers)."""
+def load_transfer_ratio(fz: np.ndarray, cov: np.ndarray, jac: np.ndarray,
+                        cols: np.ndarray) -> tuple[float, float]:
+    """LTR and its one-sigma (:func:`load_transfer_ratio_of`) from the state covariance (for
+    Python callers: the kernel shares one :func:`load_covariance` with the loads' sigmas)."""
     w = np.empty((4, 4))
     load_covariance(cov, jac, cols, np.empty((N_JAC + 4, N_JAC)), w)
     return load_transfer_ratio_of(fz, w)
