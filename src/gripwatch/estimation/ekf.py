@@ -40,8 +40,8 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
   pulling.
 - Dropouts: a NaN in ``z`` skips that measurement.
 
-Speed (benchmarks/run.py; README, "Performance"): 8.5-9.2 us per 100 Hz sample on an AMD
-EPYC, 4.1-4.3 of it the prediction and 4.2-4.4 the update (timed apart). Before the
+Speed (benchmarks/run.py; README, "Performance"): 7.9-9.3 us per 100 Hz sample on an AMD
+EPYC, 3.8-4.3 of it the prediction and 4.1-4.4 the update (timed apart). Before the
 prediction's ``D P D + ...`` form and the kernels' compilation without reference counting
 (``compiled.NO_REFCOUNT``) it took 11.6-12.2 us there (5.3-5.9 prediction, F's rows applied
 twice, each pass 1.6 us and the transpose between them 0.5; 5.7-6.0 update) and 8.6 on an
