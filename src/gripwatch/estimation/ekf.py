@@ -133,9 +133,9 @@ _V_B = _V_T + _GROUP
 _N_VECS = _V_B + _GROUP
 # Workspace: (matrices (4, N, N): A, G = E P, G', E G' (see predict);
 # vectors (_N_VECS, N): xdot, b (F's diagonal in predict), F's diagonal times dt (predict),
-# row values, then the pending rows' K, T, b; ints: CSR pattern of A, measurement-row
-# indices, consecutive-rejection counters, the update counter, A's rows with off-diagonal
-# terms: how many, the leading ones).
+# row values (a row of A's in predict), then the pending rows' K, T, b; ints: CSR pattern
+# of A, measurement-row indices, consecutive-rejection counters, the update counter, A's
+# rows with off-diagonal terms: how many, the leading ones).
 _I_PTR = 0
 _I_COL = N_STATES + 1
 _I_IDX = _I_COL + N_STATES * N_STATES
