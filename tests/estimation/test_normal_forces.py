@@ -8,8 +8,9 @@ import pytest
 from gripwatch.estimation.normal_forces import (
     N_JAC,
     jacobian_states,
-    load_transfer_ratio,
-    normal_force_std,
+    load_covariance,
+    load_transfer_ratio_of,
+    normal_force_std_of,
     normal_forces,
 )
 from gripwatch.estimation.process_model import GRAVITY, N_STATES, P, S, f
@@ -17,6 +18,13 @@ from gripwatch.model.params import static_wheel_loads as static_loads
 
 COLS = np.empty(N_JAC, dtype=np.int64)
 jacobian_states(COLS)
+
+
+def load_cov(cov, jac):
+    """The wheel loads' covariance J P J' as the estimator's kernel forms it."""
+    w = np.empty((4, 4))
+    load_covariance(cov, jac, COLS, np.empty((N_JAC + 4, N_JAC)), w)
+    return w
 
 
 def rest_state(vehicle):
@@ -93,7 +101,7 @@ def test_steady_cornering_load_transfer_closed_form(vehicle, model_params):
     assert closed < transfer < 1.3 * closed
     assert abs(fz.sum() - m * GRAVITY) < 1e-3 * m * GRAVITY
     fz, jac = loads(x, 0.0, p)
-    ltr, ltr_std = load_transfer_ratio(fz, np.eye(N_STATES) * 1e-6, jac, COLS)
+    ltr, ltr_std = load_transfer_ratio_of(fz, load_cov(np.eye(N_STATES) * 1e-6, jac))
     assert ltr == pytest.approx(2 * transfer / fz.sum(), rel=1e-12)
     assert ltr > 0.0 and ltr_std > 0.0
 
@@ -159,14 +167,14 @@ def test_uncertainty_positive_and_propagated(vehicle, model_params, rng):
     a = rng.normal(size=(N_STATES, N_STATES))
     cov = a @ a.T * 1e-3
     std = np.empty(4)
-    normal_force_std(x, cov, model_params, fz, jac, COLS, 0.0, 0.0, std)
+    normal_force_std_of(load_cov(cov, jac), model_params, fz, 0.0, 0.0, std)
     full = np.zeros((4, N_STATES))
     full[:, COLS] = jac
     np.testing.assert_allclose(std, np.sqrt(np.diag(full @ cov @ full.T)), rtol=1e-10)
     assert np.all(std > 0)
     # the model terms only add
     std2 = np.empty(4)
-    normal_force_std(x, cov, model_params, fz, jac, COLS, 0.1, 0.03, std2)
+    normal_force_std_of(load_cov(cov, jac), model_params, fz, 0.1, 0.03, std2)
     assert np.all(std2 > std)
     assert np.all(std2 >= 0.03 * static_loads(vehicle) - 1e-9)
 

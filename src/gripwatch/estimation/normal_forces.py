@@ -280,35 +280,11 @@ def load_transfer_ratio_of(fz: np.ndarray, w: np.ndarray) -> tuple[float, float]
     diff = fz[1] + fz[3] - fz[0] - fz[2]
     ltr = diff / total
     # d ltr / d fz_i = (side_i total - diff) / total^2, side +1 right, -1 left
+    t2 = total * total
+    g = ((-total - diff) / t2, (total - diff) / t2, (-total - diff) / t2, (total - diff) / t2)
     var = 0.0
     for i in range(4):
-        gi = ((1.0 if (i == 1 or i == 3) else -1.0) * total - diff) / (total * total)
         for j in range(4):
-            gj = ((1.0 if (j == 1 or j == 3) else -1.0) * total - diff) / (total * total)
-            var += gi * gj * w[i, j]
+            var += g[i] * g[j] * w[i, j]
     return ltr, math.sqrt(max(var, 0.0))
-
-
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
-def normal_force_std(x: np.ndarray, cov: np.ndarray, p: np.ndarray, fz: np.ndarray,
-                     jac: np.ndarray, cols: np.ndarray, transfer_rel_std: float,
-                     static_rel_std: float, std: np.ndarray) -> None:
-    """One-sigma of each wheel load: ``sqrt(J P J' + model terms)`` into ``std[4]``.
-
-    (:func:`load_covariance` and :func:`normal_force_std_of` without a workspace: for Python
-    callers; the estimator's kernel keeps the covariance for the LTR too.)
-    """
-    w = np.empty((4, 4))
-    load_covariance(cov, jac, cols, np.empty((N_JAC + 4, N_JAC)), w)
-    normal_force_std_of(w, p, fz, transfer_rel_std, static_rel_std, std)
-
-
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"})
-def load_transfer_ratio(fz: np.ndarray, cov: np.ndarray, jac: np.ndarray,
-                        cols: np.ndarray) -> tuple[float, float]:
-    """LTR and its one-sigma (:func:`load_transfer_ratio_of`) from the state covariance (for
-    Python callers: the kernel shares one :func:`load_covariance` with the loads' sigmas)."""
-    w = np.empty((4, 4))
-    load_covariance(cov, jac, cols, np.empty((N_JAC + 4, N_JAC)), w)
-    return load_transfer_ratio_of(fz, w)
 

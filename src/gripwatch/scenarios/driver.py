@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 from enum import IntEnum
 
-import numpy as np
 from numba import njit
 
 from gripwatch import compiled
@@ -109,17 +108,6 @@ def _interp(xq, xp, fp):
         return xq
     slope = (fp[hi] - fp[lo]) / span
     return slope * (xq - xp[lo]) + fp[lo]  # numpy's order of operations
-
-
-@njit(cache=True)
-def driver_inputs(t, dt, x, dt_table, steer_tab, mode_tab, vref_tab, aref_tab, drive_tab,
-                  brake_tab, path_x, path_y, cp, cs):
-    """The input vector at time ``t`` for state ``x``, as a new array (see
-    :func:`driver_inputs_into`)."""
-    u = np.empty(N_INPUTS)
-    driver_inputs_into(t, dt, x, dt_table, steer_tab, mode_tab, vref_tab, aref_tab, drive_tab,
-                       brake_tab, path_x, path_y, cp, cs, u)
-    return u
 
 
 @njit(cache=True, **NO_REFCOUNT)
