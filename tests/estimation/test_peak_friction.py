@@ -327,7 +327,7 @@ def test_a_wheel_that_learnt_nothing_reports_what_its_track_partner_found(rng):
         front.feed(tire(0.3, s) + rng.normal(0, 0.01), 0.0, s)
         rear.feed(0.0 + abs(rng.normal(0, 0.005)), 0.0, 0.0)  # the rear rolls free
     prior = np.empty(pf.N_MU)
-    pf.track_prior(_marginal(front), front.p, prior, np.empty(2 * pf.N_MU + 1))
+    pf.track_prior(_marginal(front), front.p, prior, np.empty(pf.TRACK_SCRATCH_SIZE))
     assert prior.sum() == pytest.approx(1.0)
     assert prior.min() >= front.p[pf.PF.TRACK_MIX] / pf.N_MU * (1 - 1e-12)  # never excludes
     own_mean, own_sd = rear.moments()
@@ -344,7 +344,7 @@ def test_a_wheel_with_its_own_evidence_keeps_it_against_its_partner(rng):
         front.feed(tire(0.3, min(s, 0.05)) + rng.normal(0, 0.01), 0.0, min(s, 0.05))
         rear.feed(tire(0.9, s) + rng.normal(0, 0.01), 0.0, s)  # e.g. just past a change
     prior = np.empty(pf.N_MU)
-    pf.track_prior(_marginal(front), front.p, prior, np.empty(2 * pf.N_MU + 1))
+    pf.track_prior(_marginal(front), front.p, prior, np.empty(pf.TRACK_SCRATCH_SIZE))
     mean, _ = pf.fused_moments(_marginal(rear), prior, rear.mus, rear.p, np.empty(pf.N_MU))
     assert abs(mean - rear.moments()[0]) < 0.05
     assert abs(mean - 0.9) < 0.1

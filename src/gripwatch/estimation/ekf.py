@@ -445,6 +445,7 @@ def _weigh_stiffness_column(i, x, u, p, idx, val, nnz):
     for jj in range(nnz):
         if idx[jj] == _CORNERING:
             val[jj] *= weight
+            break  # a row holds a column once; and a loop that exits is not made masked stores
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)

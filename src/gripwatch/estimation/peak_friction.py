@@ -210,6 +210,8 @@ N_SHAPES = SHAPES.shape[0]
 N_BINS = N_MU * N_SHAPES
 SCRATCH_SIZE = 5 * N_BINS
 """Floats of the scratch array :func:`peak_friction_update` needs."""
+TRACK_SCRATCH_SIZE = 5 * N_MU + 1
+"""Floats of the scratch array :func:`track_prior` needs (at most :data:`SCRATCH_SIZE`)."""
 
 
 def magic_formula_shape(x: float, c: float, e: float) -> tuple[float, float]:
@@ -542,11 +544,15 @@ def _stiffness_penalty(cx: float, cy: float, p: np.ndarray) -> float:
     return 0.5 * (dx * dx + dy * dy)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz", "afn"}, **NO_REFCOUNT)
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp", "nsz", "afn"}, inline="always",
+      **NO_REFCOUNT)
 def _shape_pass(state, wheel, s, mus, load_factor, slip_x, slip_y, scratch):
     """Of shape ``s``'s bins ``b``: e, x, g, g' into ``scratch[(1, 2, 3, 4) N_BINS + b]``.
 
     One loop per kind of shape (the shape's branch hoisted out of it), so that it vectorises.
+    Inlined: called on its own, ``s`` may be negative for all the compiler knows, and
+    numba's wrap-around of a negative index in ``state[wheel, G.CX, s * N_MU + k]`` kept
+    the loops scalar (1.2 us an update for the four shapes; 0.7 inlined).
     """
     nb = N_BINS
     o = s * N_MU
@@ -725,17 +731,22 @@ def peak_friction_update(
             dyo = (cy - cy0) / csy
             penalty = spw * 0.5 * ((dxn * dxn + dyn * dyn) - (dxo * dxo + dyo * dyo))
             update = x < 1.5 and (hx != 0.0 or hy != 0.0)
-            scratch[b] = loglik - penalty if update else loglik
-            state[wheel, G.CX, b] = cx_new if update else cx
-            state[wheel, G.CY, b] = cy_new if update else cy
-            state[wheel, G.RHO, b] = rho_new if update else rho
+            # Blends by u in {0, 1}, exact for finite values, not selects: LLVM makes a
+            # select between a new value and the one loaded from the same place a masked
+            # store, which is microcoded on AMD (this loop took 2.5 us a wheel, now 1.5).
+            u = 1.0 if update else 0.0
+            v = 1.0 - u
+            scratch[b] = loglik - penalty * u
+            state[wheel, G.CX, b] = cx_new * u + cx * v
+            state[wheel, G.CY, b] = cy_new * u + cy * v
+            state[wheel, G.RHO, b] = rho_new * u + rho * v
             # P - K S K'
-            state[wheel, G.PXX, b] = max(pxx - kx * kx * S, 1e-6) if update else pxx
-            state[wheel, G.PXY, b] = pxy - kx * ky * S if update else pxy
-            state[wheel, G.PYY, b] = max(pyy - ky * ky * S, 1e-6) if update else pyy
-            state[wheel, G.PXR, b] = pxr - kx * kr * S if update else pxr
-            state[wheel, G.PYR, b] = pyr - ky * kr * S if update else pyr
-            state[wheel, G.PRR, b] = max(prr - kr * kr * S, 0.0) if update else prr
+            state[wheel, G.PXX, b] = max(pxx - kx * kx * S, 1e-6) * u + pxx * v
+            state[wheel, G.PXY, b] = (pxy - kx * ky * S) * u + pxy * v
+            state[wheel, G.PYY, b] = max(pyy - ky * ky * S, 1e-6) * u + pyy * v
+            state[wheel, G.PXR, b] = (pxr - kx * kr * S) * u + pxr * v
+            state[wheel, G.PYR, b] = (pyr - ky * kr * S) * u + pyr * v
+            state[wheel, G.PRR, b] = max(prr - kr * kr * S, 0.0) * u + prr * v
     # Bayes: weight times likelihood (shifted by its largest log value), normalised
     mx = -1e300
     for b in range(N_BINS):
@@ -773,7 +784,8 @@ def track_prior(marg: np.ndarray, p: np.ndarray, out: np.ndarray, scratch: np.nd
     The same surface under a tire of the same kind: ``marg`` widened by a normal kernel of
     ``track_std`` (tires differ a little, wear, load) and mixed with the flat prior (share
     ``track_mix``: the other wheel may be on another surface, e.g. just past a change).
-    ``scratch``: at least ``2 N_MU + 1`` floats (the kernel's weights).
+    ``scratch``: at least :data:`TRACK_SCRATCH_SIZE` floats (the kernel's weights and
+    ``marg`` padded with zeros).
     """
     width = (p[PF.MU_MAX] - p[PF.MU_MIN]) / N_MU
     sig = p[PF.TRACK_STD] / width
@@ -781,13 +793,24 @@ def track_prior(marg: np.ndarray, p: np.ndarray, out: np.ndarray, scratch: np.nd
     kernel = scratch
     for d in range(-reach, reach + 1):
         kernel[d + reach] = np.exp(-0.5 * (d / sig) ** 2)
+    # out[k] = sum over j = k + d of marg[j] kernel[d], d ascending as a loop over j adds
+    # them. The offset outermost and marg padded with zeros (a zero term adds nothing), so
+    # that the inner loop runs over all N_MU bins: it vectorises without a remainder.
+    padded = 2 * N_MU + 1  # marg[j] at scratch[padded + reach + j]
+    for j in range(2 * reach + N_MU):
+        scratch[padded + j] = 0.0
+    for j in range(N_MU):
+        scratch[padded + reach + j] = marg[j]
+    for k in range(N_MU):
+        out[k] = 0.0
+    for d in range(-reach, reach + 1):
+        w = kernel[d + reach]
+        o = padded + reach + d
+        for k in range(N_MU):
+            out[k] += scratch[o + k] * w
     total = 0.0
     for k in range(N_MU):
-        acc = 0.0
-        for j in range(max(0, k - reach), min(N_MU, k + reach + 1)):
-            acc += marg[j] * kernel[j - k + reach]
-        out[k] = acc
-        total += acc
+        total += out[k]
     mix = p[PF.TRACK_MIX]
     for k in range(N_MU):
         out[k] = (1.0 - mix) * out[k] / total + mix / N_MU
