@@ -16,6 +16,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
+
 try:
     from numba.core.cpu import CPUTargetOptions
 
@@ -61,3 +63,29 @@ def refresh_cache(owner: str | Path, dependencies: Iterable[ModuleType]) -> bool
         return dropped
     except OSError:  # a read-only install: numba caches elsewhere (or not at all) there
         return False
+
+
+ALIGNMENT = 64
+"""Bytes to which :func:`aligned_zeros` aligns an array: a cache line, and AVX's 32."""
+
+
+def aligned_zeros(shape, dtype=np.float64) -> np.ndarray:
+    """A C-contiguous array of zeros whose data starts on an :data:`ALIGNMENT` boundary.
+
+    numpy's allocator aligns to 16 bytes, so a small array starts on a 32-byte boundary or
+    not by chance: the vectorised loops over the EKF's covariance then split loads across
+    cache lines. Measured (benchmarks' 60 s log, EKF alone): 7.7 us a step aligned, 8.2-8.4
+    at an offset of 8 or 16 bytes, and that by chance from one run to the next.
+    """
+    dtype = np.dtype(dtype)
+    count = int(np.prod(shape, dtype=np.int64))
+    raw = np.zeros(count * dtype.itemsize + ALIGNMENT, dtype=np.uint8)
+    start = -raw.ctypes.data % ALIGNMENT
+    return raw[start:start + count * dtype.itemsize].view(dtype).reshape(shape)
+
+
+def aligned_copy(array: np.ndarray) -> np.ndarray:
+    """:func:`aligned_zeros` holding a copy of ``array``."""
+    out = aligned_zeros(array.shape, array.dtype)
+    out[...] = array
+    return out

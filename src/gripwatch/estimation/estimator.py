@@ -1099,8 +1099,8 @@ class Estimator:
         self.mus = pf.mu_grid(self.pf_p)
         self.pf_state = pf.new_peak_friction_state(self.pf_p)
         self.pf_last_point = np.zeros((4, 3))
-        self.pf_scratch = np.empty(pf.SCRATCH_SIZE)
-        self.pf_marg = np.zeros((3, 4, pf.N_MU))
+        self.pf_scratch = compiled.aligned_zeros(pf.SCRATCH_SIZE)
+        self.pf_marg = compiled.aligned_zeros((3, 4, pf.N_MU))
         self.wheel_slip = np.zeros((5, 4))  # s_x, s_y, their variances, wheel speed
         self.rls_theta = np.zeros(4)
         self.rls_p = np.full(4, self.tuning.rls_p0)
@@ -1163,8 +1163,9 @@ class Estimator:
 
     # -- both paths
     def _start(self, first_sample) -> None:
-        self.x, self.cov = ekf.initial_state(first_sample, self.vehicle, self.tuning.filter,
-                                             self.p)
+        x, cov = ekf.initial_state(first_sample, self.vehicle, self.tuning.filter, self.p)
+        self.x = compiled.aligned_copy(x)  # the kernels' loops over them vectorise
+        self.cov = compiled.aligned_copy(cov)
 
     def _restart(self, sample) -> None:
         """After a gap longer than ``tuning.max_gap``: the filter's motion states (speeds,

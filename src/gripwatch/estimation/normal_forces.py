@@ -236,18 +236,28 @@ def load_covariance(cov: np.ndarray, jac: np.ndarray, cols: np.ndarray, scratch:
 
     Dense over the N_JAC states, without branches: the sub-covariance gathered once, then two
     small products. With the loads' sigmas and the LTR's from it, 560 ns a sample against 810
-    for a pass per wheel and one for the LTR, each skipping the zeros by branch.
+    for a pass per wheel and one for the LTR, each skipping the zeros by branch; the first
+    product's four rows in one pass, 485 -> 400 ns.
     """
     for a in range(N_JAC):
         ca = cols[a]
         for b in range(N_JAC):
             scratch[a, b] = cov[ca, cols[b]]
-    for j in range(4):  # row N_JAC + j: P_sub J_j'
-        for a in range(N_JAC):
-            acc = 0.0
-            for b in range(N_JAC):
-                acc += scratch[a, b] * jac[j, b]
-            scratch[N_JAC + j, a] = acc
+    for a in range(N_JAC):  # row N_JAC + j: P_sub J_j', the four rows in one pass
+        acc0 = 0.0
+        acc1 = 0.0
+        acc2 = 0.0
+        acc3 = 0.0
+        for b in range(N_JAC):
+            s = scratch[a, b]
+            acc0 += s * jac[0, b]
+            acc1 += s * jac[1, b]
+            acc2 += s * jac[2, b]
+            acc3 += s * jac[3, b]
+        scratch[N_JAC, a] = acc0
+        scratch[N_JAC + 1, a] = acc1
+        scratch[N_JAC + 2, a] = acc2
+        scratch[N_JAC + 3, a] = acc3
     for i in range(4):
         for j in range(4):
             acc = 0.0

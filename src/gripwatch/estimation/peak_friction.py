@@ -175,7 +175,7 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from gripwatch.compiled import NO_REFCOUNT
+from gripwatch.compiled import NO_REFCOUNT, aligned_zeros
 
 N_MU = 40
 """Number of mu bins of the grid."""
@@ -388,7 +388,7 @@ def reset_peak_friction(state: np.ndarray, p: np.ndarray) -> None:
 
 def new_peak_friction_state(p: np.ndarray, n_wheels: int = 4) -> np.ndarray:
     """A fresh state array ``(n_wheels, N_ROWS, N_BINS)`` at the prior."""
-    state = np.empty((n_wheels, N_ROWS, N_BINS))
+    state = aligned_zeros((n_wheels, N_ROWS, N_BINS))  # its loops vectorise
     reset_peak_friction(state, p)
     return state
 
