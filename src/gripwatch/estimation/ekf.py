@@ -1132,7 +1132,7 @@ def run_filter(x0, P0, t, u_seq, z_seq, z_valid, p, q, r_diag, gate, var_bounds,
     n_t = t.shape[0]
     n = x0.shape[0]
     x = x0.copy()
-    P = compiled.aligned_copy(P0)
+    P = P0.copy()
     xs = np.empty((n_t, n))
     var = np.empty((n_t, n))
     nis = np.empty(n_t)
