@@ -463,6 +463,7 @@ def theoretical_slip(vx_wheel: float, vy_wheel: float, omega: float, radius: flo
 _LOG2E = 1.4426950408889634
 _LN2_HI = 0.6931471803691238  # ln 2 split in two (Cody-Waite): r below is exact
 _LN2_LO = 1.9082149292705877e-10
+_ROUND_SHIFT = 6755399441055744.0  # 1.5 * 2**52: adding it rounds to an integer
 
 
 @njit(cache=True, error_model="numpy", inline="always", fastmath={"contract"}, **NO_REFCOUNT)
@@ -473,14 +474,19 @@ def _exp_nonpositive(a: float) -> float:
     Intel's SVML runtime): this one is plain arithmetic, so the posterior's normalisation
     loop vectorises, five times faster. a = n ln 2 + r with |r| <= ln 2 / 2, exp(r) by its
     Taylor series to r^11 (remainder below 1e-15), times 2^n set in the exponent bits.
+    n is rounded by adding 1.5 2^52 (the sum's low mantissa bits are then n, two's
+    complement), not by a conversion to an integer: AVX2 has no packed double-to-int64
+    conversion, so that part stayed scalar (0.15-0.2 us of a wheel's update).
     """
     a = max(a, -700.0)
-    n = math.floor(a * _LOG2E + 0.5)
+    shifted = a * _LOG2E + _ROUND_SHIFT
+    n = shifted - _ROUND_SHIFT
     r = a - n * _LN2_HI - n * _LN2_LO
     e = 1.0 + r * (1.0 + r * (1.0 / 2 + r * (1.0 / 6 + r * (1.0 / 24 + r * (
         1.0 / 120 + r * (1.0 / 720 + r * (1.0 / 5040 + r * (1.0 / 40320 + r * (
             1.0 / 362880 + r * (1.0 / 3628800 + r * (1.0 / 39916800)))))))))))
-    return e * np.int64((np.int64(n) + 1023) << 52).view(np.float64)
+    # the low 12 bits of the sum's bits are n's (|n| < 1024); + 1023, shifted: 2^n
+    return e * np.int64((np.float64(shifted).view(np.int64) + 1023) << 52).view(np.float64)
 
 
 @njit(cache=True, error_model="numpy", **NO_REFCOUNT)
