@@ -405,6 +405,9 @@ def _brush_force(c, f, a):
     return f * (1.0 - q2 * q), c * q2, 1.0 - 3.0 * q2 + 2.0 * q2 * q
 
 
+_NEWTON_RTOL = 1e-12  # relative step at which _brush_axle_share's Newton steps stop
+
+
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _brush_axle_share(total, c_l, c_r, f_l, f_r, slip):
     """Left tire's share of an axle's lateral force ``total`` (N, any sign) when both tires
@@ -418,8 +421,10 @@ def _brush_axle_share(total, c_l, c_r, f_l, f_r, slip):
     road's): both sliding forces are scaled by the ``k < 1`` that makes them give the total
     at that slip. Otherwise the slip estimate is the smaller (a tire stiffer than the
     prior's) and the common slip angle is solved from the total. Both by Newton's method,
-    a fixed number of steps and no tolerance test, so that the share stays a smooth function
-    of its inputs (a streamed log gives the batch result to the last digits).
+    at most 12 and 16 steps, stopping once a step moves the root by less than 1e-12 of it:
+    where Newton converges quadratically the root is then exact to rounding (it took 3-4
+    steps, then wandered by an ulp or two until the cap: 200 ns a call, 0.4 us a sample);
+    near the sliding limit, where it gains only a third per step, the cap ends it as before.
     """
     target = abs(total)
     if target >= f_l + f_r:
@@ -437,7 +442,11 @@ def _brush_axle_share(total, c_l, c_r, f_l, f_r, slip):
             slope = dk_l * f_l + dk_r * f_r
             if slope <= 0.0:
                 break
-            k = min(max(k + (target - fy_l - fy_r) / slope, k_lo), 1.0)
+            k_new = min(max(k + (target - fy_l - fy_r) / slope, k_lo), 1.0)
+            done = abs(k_new - k) <= _NEWTON_RTOL * k
+            k = k_new
+            if done:
+                break
         fy_l, _, _ = _brush_force(c_l, k * f_l, slip)
         fy_r, _, _ = _brush_force(c_r, k * f_r, slip)
         return fy_l / max(fy_l + fy_r, 1e-12)
@@ -451,7 +460,11 @@ def _brush_axle_share(total, c_l, c_r, f_l, f_r, slip):
         fy_r, da_r, _ = _brush_force(c_r, f_r, a)
         if da_l + da_r <= 0.0:
             break
-        a = min(a + (target - fy_l - fy_r) / (da_l + da_r), a_sl)
+        a_new = min(a + (target - fy_l - fy_r) / (da_l + da_r), a_sl)
+        done = abs(a_new - a) <= _NEWTON_RTOL * a
+        a = a_new
+        if done:
+            break
     fy_l, _, _ = _brush_force(c_l, f_l, a)
     fy_r, _, _ = _brush_force(c_r, f_r, a)
     return fy_l / max(fy_l + fy_r, 1e-12)
