@@ -209,11 +209,10 @@ def rejection_counts(ws) -> np.ndarray:
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, inline="always",
       **NO_REFCOUNT)
-def _sparse_combination(P, idx, val, nnz, out):
-    """out = sum_jj val[jj] P[idx[jj]] over jj < nnz (``P h'`` for a sparse row h of P
-    symmetric; a row of ``E P`` for a row of A); the terms four at a time, so that each pass
+def _sparse_combination(P, idx, val, nnz, out, n):
+    """out[:n] = sum_jj val[jj] P[idx[jj], :n] over jj < nnz (``P h'`` for a sparse row h of
+    P symmetric; a row of ``E P`` for a row of A); the terms four at a time, so that each pass
     over ``out`` does four multiply-adds per load and store."""
-    n = P.shape[1]
     jj = 0
     if nnz >= 4:
         r1 = idx[0]
@@ -251,16 +250,17 @@ def _sparse_combination(P, idx, val, nnz, out):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
-def _sparse_rows_times(a, src, dst, iwork, val):
-    """dst[i] = sum_{j in pattern(i), j != i} a[i, j] src[j] for A's rows i < m that hold
-    its off-diagonal terms (:func:`_sparse_combination` on each; ``val`` is scratch of N)."""
+def _sparse_rows_times(a, src, dst, iwork, val, ncols):
+    """dst[i, :ncols] = sum_{j in pattern(i), j != i} a[i, j] src[j, :ncols] for A's rows
+    i < m that hold its off-diagonal terms (:func:`_sparse_combination` on each; ``val`` is
+    scratch of N)."""
     for i in range(iwork[_I_NROWS]):
         start = iwork[_I_PTR + i]
         nnz = iwork[_I_PTR + i + 1] - start
         cols = iwork[_I_COL + start:_I_COL + start + nnz]
         for kk in range(nnz):
             val[kk] = a[i, cols[kk]]
-        _sparse_combination(src, cols, val, nnz, dst[i])
+        _sparse_combination(src, cols, val, nnz, dst[i], ncols)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
@@ -301,11 +301,13 @@ def predict(x, P, u, p, q, dt, var_bounds, ws):
     for i in range(n):
         d[i] = 1.0 + a[i, i] * dt
         ddt[i] = d[i] * dt
-    _sparse_rows_times(a, P, g, iwork, vecs[3])
+    _sparse_rows_times(a, P, g, iwork, vecs[3], n)
     for r in range(m):
         for c in range(n):
             gt[c, r] = g[r, c]  # G' (N x m); its columns >= m stay 0
-    _sparse_rows_times(a, gt, egt, iwork, vecs[3])  # E G' (m x N, 0 beyond column m)
+    # E G' (m x N, 0 beyond column m), over the first columns to a multiple of 16: LLVM
+    # vectorises 16 at a time and leaves the rest scalar, so 32 columns take less than 40
+    _sparse_rows_times(a, gt, egt, iwork, vecs[3], min(n, (m + 15) // 16 * 16))
     # One pass: P := D P D + dt (G D + D G') + dt^2 E G'. The loops run over whole rows of N:
     # LLVM vectorises a loop by 16 and leaves the rest scalar, so loops over the blocks
     # 0..m-1 (25) and m..N-1 (15) apart took 2.4 times as long.
@@ -606,7 +608,7 @@ def update(x, P, z, z_valid, u, p, r_diag, gate, var_bounds, ws, status):
         if pseudo:
             r *= _interval_scale(p)
         # b = P h', with P as the pending rows leave it: P_stored + sum_j K_j T_j' - B_j K_j'
-        _sparse_combination(P, idx, val, nnz, b)
+        _sparse_combination(P, idx, val, nnz, b, n)
         for j in range(pending):
             th = 0.0
             kh = 0.0
