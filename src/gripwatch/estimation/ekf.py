@@ -40,23 +40,31 @@ Source: the paper, section 3, eq. (8)-(16), with the process and measurement mod
   pulling.
 - Dropouts: a NaN in ``z`` skips that measurement.
 
-Speed (benchmarks/run.py; README, "Performance"): 7.9-9.3 us per 100 Hz sample on an AMD
-EPYC, 3.8-4.3 of it the prediction and 4.1-4.4 the update (timed apart). Before the
-prediction's ``D P D + ...`` form and the kernels' compilation without reference counting
-(``compiled.NO_REFCOUNT``) it took 11.6-12.2 us there (5.3-5.9 prediction, F's rows applied
-twice, each pass 1.6 us and the transpose between them 0.5; 5.7-6.0 update) and 8.6 on an
-Intel Xeon. The update's scalar rows are applied to P four at a time (``_apply_pending``:
-their Joseph terms held as (K, T, b) and each later row's ``P h'`` corrected for the pending
-ones), one pass over whole rows of P per group (0.57 us), then P mirrored to exact symmetry
-(0.55 us). Measured and dropped: loops over a triangle with a start index not known to be
->= 0 (numba's negative-index test stops their vectorisation: slower); loops over the 25
-rows of A's block and the 15 after it apart (2.4 times the time of one loop over 40: LLVM
-vectorises 16 wide and leaves the rest scalar); the last group on the upper triangle only
-(slower than whole rows and the mirror); six rows per pass (no faster per row); BLAS (one
-GEMM over all rows plus the corrections: no faster at this size); the upper triangle for
-every group with ``P h'`` read from it (the column reads are strided); and every row of an
-update held pending to one pass over the upper triangle at its end (each row's corrections
-for the rows before it cost more than the passes saved).
+Speed (benchmarks/run.py; README, "Performance"): 8.1-8.3 us per 100 Hz sample on an AMD
+EPYC with ``run_filter``'s outputs, 3.65-3.7 of it the prediction and 3.85-3.9 the update
+(timed apart). Before the prediction's ``D P D + ...`` form and the kernels' compilation
+without reference counting (``compiled.NO_REFCOUNT``) it took 11.6-12.2 us there (5.3-5.9
+prediction, F's rows applied twice, each pass 1.6 us and the transpose between them 0.5;
+5.7-6.0 update) and 8.6 on an Intel Xeon. The update's scalar rows are applied to P four at
+a time (``_apply_pending``: their Joseph terms held as (K, T, b) and each later row's
+``P h'`` corrected for the pending ones), one pass over whole rows of P per group (0.55 us,
+the multiply-adds' limit here), then P mirrored to exact symmetry by 4 x 4 blocks (0.23 us).
+The covariance and the workspaces sit on 64-byte boundaries (``compiled.aligned_zeros``;
+7.7 against 8.2-8.4 us when numpy's 16-byte alignment left them off 32). Measured and
+dropped: loops over a triangle with a start index not known to be >= 0 (numba's
+negative-index test stops their vectorisation: slower), and the last group on the upper
+triangle's blocks of four rows, starting at a multiple of 4 (1 us slower an update);
+loops over the 25 rows of A's block and the 15 after it apart (2.4 times the time of one
+loop over 40: LLVM vectorises 16 wide and leaves the rest scalar); loops with a trip count
+known when compiling (``n = N_STATES`` in ``_sparse_combination``: the prediction 1.1 us
+slower; the pass split as 32 + 8: the update 1.3 us slower); LLVM's
+``-force-vector-interleave=2`` (no scalar remainder in a loop of 40: 0.25 us faster a
+step, but an option of the whole process, which would change every other numba user's code
+too); six rows per pass (no faster per row); BLAS (one GEMM over all rows plus the
+corrections: no faster at this size); the upper triangle for every group with ``P h'`` read
+from it (the column reads are strided); and every row of an update held pending to one pass
+over the upper triangle at its end (each row's corrections for the rows before it cost
+more than the passes saved).
 
 All kernels work in place on preallocated arrays (:func:`make_workspace`) and allocate nothing
 per step. ``predict_numpy`` / ``update_numpy`` do the same arithmetic with dense numpy
