@@ -108,3 +108,26 @@ def test_kernels_compiled_without_reference_counting_call_no_runtime():
     assert counted(2, a, b) == plain(2, a, b) == 8.0
     assert "NRT_incref" in next(iter(counted.inspect_llvm().values()))
     assert "NRT_incref" not in next(iter(plain.inspect_llvm().values()))
+
+
+def test_aligned_arrays_start_on_a_cache_line_and_hold_what_numpy_would():
+    """The EKF's covariance and workspaces are allocated on 64-byte boundaries: whether
+    numpy's 16-byte alignment happened to land on 32 moved the EKF's step by 7 %."""
+    import numpy as np
+
+    from gripwatch.compiled import ALIGNMENT, aligned_copy, aligned_zeros
+
+    keep = [np.empty(k) for k in range(1, 9)]  # shift the allocator between the tries
+    for shape in [(40, 40), (4, 40, 40), (13, 40), 800, (4, 10, 160), (1,)]:
+        a = aligned_zeros(shape)
+        assert a.ctypes.data % ALIGNMENT == 0
+        assert a.shape == np.zeros(shape).shape and a.dtype == np.float64
+        assert a.flags.c_contiguous and a.flags.writeable and not a.any()
+    ints = aligned_zeros((3, 5), np.int64)
+    assert ints.dtype == np.int64 and ints.ctypes.data % ALIGNMENT == 0
+    src = np.arange(12.0).reshape(3, 4)
+    b = aligned_copy(src)
+    assert np.array_equal(b, src) and b.ctypes.data % ALIGNMENT == 0
+    b[0, 0] = -1.0
+    assert src[0, 0] == 0.0  # a copy
+    del keep

@@ -188,6 +188,18 @@ def simulate_sensor_log(p, x0, u_seq, dt, rng, noise=True):
     return xs, zs
 
 
+def test_mirror_copies_the_upper_triangle_to_the_lower():
+    """ekf._mirror_upper works by 4 x 4 blocks: every lower entry from its upper twin, the
+    upper triangle and the diagonal untouched."""
+    rng = np.random.default_rng(7)
+    a = rng.normal(size=(N_STATES, N_STATES))
+    m = a.copy()
+    ekf._mirror_upper(m)
+    upper = np.triu_indices(N_STATES)
+    np.testing.assert_array_equal(m[upper], a[upper])
+    np.testing.assert_array_equal(m, m.T)
+
+
 def test_a_state_pseudo_measurement_is_the_kalman_update():
     """ekf.state_update (the standstill's zero yaw rate and v_y) against the textbook form
     x + P e (z - x_j) / (P_jj + r), P - P e e' P / (P_jj + r), on a random covariance."""
