@@ -76,6 +76,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=60, help="estimates of the 60 s log")
     args = parser.parse_args(argv)
+    if "numba" in sys.modules:  # its functions would load from the cache: no object code
+        parser.error("run it as a script, before anything imports numba")
     scratch = tempfile.mkdtemp(prefix="gripwatch-profile-")
     os.environ["NUMBA_CACHE_DIR"] = scratch  # compile here: the object code is then kept
     try:

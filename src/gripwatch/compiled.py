@@ -74,8 +74,9 @@ def aligned_zeros(shape, dtype=np.float64) -> np.ndarray:
 
     numpy's allocator aligns to 16 bytes, so a small array starts on a 32-byte boundary or
     not by chance: the vectorised loops over the EKF's covariance then split loads across
-    cache lines. Measured (benchmarks' 60 s log, EKF alone): 7.7 us a step aligned, 8.2-8.4
-    at an offset of 8 or 16 bytes, and that by chance from one run to the next.
+    cache lines. Measured (benchmarks' 60 s log, the EKF's predict and update in a compiled
+    loop, P and the workspaces placed by hand): 7.7 us a step at offsets 0 and 32 from a
+    cache line, 8.2-8.4 at 8 and 16. An empty shape gives an empty, unaligned array.
     """
     dtype = np.dtype(dtype)
     count = int(np.prod(shape, dtype=np.int64))

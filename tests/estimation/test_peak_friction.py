@@ -355,3 +355,35 @@ def test_the_fast_exponential_matches_numpy():
     got = np.array([pf._exp_nonpositive(v) for v in a])
     np.testing.assert_allclose(got, np.exp(a), rtol=2e-14, atol=0.0)
     assert pf._exp_nonpositive(-1e4) == pytest.approx(np.exp(-700.0), rel=1e-12)  # floored
+
+
+def test_the_fast_exponential_rounds_ties_and_its_callers_keep_it_rounding():
+    """n is rounded by adding 1.5 2^52; reassociation would fold that away. The halfway
+    points of n ln 2 are where the rounding shows; every compiled function that calls it
+    (it is inlined, and takes the caller's fastmath flags) must not allow reassociation."""
+    import ast
+    import inspect
+
+    ties = -(np.arange(1, 1400) + 0.5) * np.log(2.0)
+    ties = ties[ties > -700.0]
+    a = np.concatenate([ties, np.nextafter(ties, 0.0), np.nextafter(ties, -np.inf)])
+    got = np.array([pf._exp_nonpositive(v) for v in a])
+    np.testing.assert_allclose(got, np.exp(a), rtol=2e-14, atol=0.0)
+    tree = ast.parse(inspect.getsource(pf))
+    callers = [node.name for node in ast.walk(tree) if isinstance(node, ast.FunctionDef)
+               and node.name != "_exp_nonpositive"
+               and any(isinstance(c, ast.Call) and getattr(c.func, "id", "") == "_exp_nonpositive"
+                       for c in ast.walk(node))]
+    assert callers, "no caller found"
+    for name in callers:
+        flags = getattr(pf, name).targetoptions.get("fastmath", False)
+        assert flags is not True and "reassoc" not in flags and "fast" not in flags, name
+
+
+def test_bad_scratch_or_floor_is_refused():
+    p = pf.pack_peak_friction()
+    with pytest.raises(ValueError, match="TRACK_SCRATCH_SIZE"):
+        pf.track_prior(np.full(pf.N_MU, 1.0 / pf.N_MU), p, np.empty(pf.N_MU),
+                       np.empty(2 * pf.N_MU + 1))
+    with pytest.raises(ValueError, match="y_std_floor"):
+        pf.PeakFrictionTuning(y_std_floor=0.0).pack()

@@ -49,8 +49,9 @@ prediction, F's rows applied twice, each pass 1.6 us and the transpose between t
 a time (``_apply_pending``: their Joseph terms held as (K, T, b) and each later row's
 ``P h'`` corrected for the pending ones), one pass over whole rows of P per group (0.55 us,
 the multiply-adds' limit here), then P mirrored to exact symmetry by 4 x 4 blocks (0.23 us).
-The covariance and the workspaces sit on 64-byte boundaries (``compiled.aligned_zeros``;
-7.7 against 8.2-8.4 us when numpy's 16-byte alignment left them off 32). Measured and
+The workspaces and the estimator's covariance sit on 64-byte boundaries
+(``compiled.aligned_zeros``; 7.7 against 8.2-8.4 us a step when numpy's 16-byte alignment
+left them off 32; ``run_filter``'s P is numba's copy, on 32). Measured and
 dropped: loops over a triangle with a start index not known to be >= 0 (numba's
 negative-index test stops their vectorisation: slower), and the last group on the upper
 triangle's blocks of four rows, starting at a multiple of 4 (1 us slower an update);

@@ -423,8 +423,11 @@ def _brush_axle_share(total, c_l, c_r, f_l, f_r, slip):
     prior's) and the common slip angle is solved from the total. Both by Newton's method,
     at most 12 and 16 steps, stopping once a step moves the root by less than 1e-12 of it:
     where Newton converges quadratically the root is then exact to rounding (it took 3-4
-    steps, then wandered by an ulp or two until the cap: 200 ns a call, 0.4 us a sample);
-    near the sliding limit, where it gains only a third per step, the cap ends it as before.
+    steps, then wandered by an ulp or two until the cap, as it did when every call ran all
+    the steps: 200 ns a call, 0.4 us a sample); near the sliding limit, where it gains only a
+    third per step, the cap ends it as before. The result moved by 4e-11 relative at most
+    (300000 random axles); it is a function of the inputs alone, so a streamed log still
+    gives the batch result to the last digit.
     """
     target = abs(total)
     if target >= f_l + f_r:

@@ -237,7 +237,7 @@ def load_covariance(cov: np.ndarray, jac: np.ndarray, cols: np.ndarray, scratch:
     Dense over the N_JAC states, without branches: the sub-covariance gathered once, then two
     small products. With the loads' sigmas and the LTR's from it, 560 ns a sample against 810
     for a pass per wheel and one for the LTR, each skipping the zeros by branch; the first
-    product's four rows in one pass, 485 -> 400 ns.
+    product's four rows in one pass (the product 485 -> 390 ns).
     """
     for a in range(N_JAC):
         ca = cols[a]

@@ -212,6 +212,8 @@ SCRATCH_SIZE = 5 * N_BINS
 """Floats of the scratch array :func:`peak_friction_update` needs."""
 TRACK_SCRATCH_SIZE = 5 * N_MU + 1
 """Floats of the scratch array :func:`track_prior` needs (at most :data:`SCRATCH_SIZE`)."""
+if TRACK_SCRATCH_SIZE > SCRATCH_SIZE:
+    raise ImportError("the estimator passes peak_friction_update's scratch to track_prior")
 
 
 def magic_formula_shape(x: float, c: float, e: float) -> tuple[float, float]:
@@ -347,6 +349,9 @@ class PeakFrictionTuning:
     min_slip_snr: float = 1.0
 
     def pack(self) -> np.ndarray:
+        if not self.y_std_floor > 0.0:
+            # the innovation variance's only floor that holds past the peak (S > 0 there)
+            raise ValueError(f"y_std_floor must be positive, got {self.y_std_floor!r}")
         p = np.empty(N_PF)
         for name, value in asdict(self).items():
             p[PF[name.upper()]] = float(value)
@@ -473,10 +478,13 @@ def _exp_nonpositive(a: float) -> float:
     Written here because numba's ``np.exp`` is a scalar libm call (vectorised exp needs
     Intel's SVML runtime): this one is plain arithmetic, so the posterior's normalisation
     loop vectorises, five times faster. a = n ln 2 + r with |r| <= ln 2 / 2, exp(r) by its
-    Taylor series to r^11 (remainder below 1e-15), times 2^n set in the exponent bits.
+    Taylor series to r^11 (remainder below 7e-15), times 2^n set in the exponent bits.
     n is rounded by adding 1.5 2^52 (the sum's low mantissa bits are then n, two's
     complement), not by a conversion to an integer: AVX2 has no packed double-to-int64
-    conversion, so that part stayed scalar (0.15-0.2 us of a wheel's update).
+    conversion, so that part stayed scalar (0.15-0.2 us of a wheel's update). Inlined, it
+    takes its caller's fastmath flags: a caller must not allow reassociation
+    (``fastmath=True`` or ``"reassoc"``), which folds ``(x + 1.5 2^52) - 1.5 2^52`` to ``x``
+    and leaves n unrounded (off by up to sqrt 2; a test checks the callers' flags).
     """
     a = max(a, -700.0)
     shifted = a * _LOG2E + _ROUND_SHIFT
@@ -558,7 +566,7 @@ def _shape_pass(state, wheel, s, mus, load_factor, slip_x, slip_y, scratch):
     One loop per kind of shape (the shape's branch hoisted out of it), so that it vectorises.
     Inlined: called on its own, ``s`` may be negative for all the compiler knows, and
     numba's wrap-around of a negative index in ``state[wheel, G.CX, s * N_MU + k]`` kept
-    the loops scalar (1.2 us an update for the four shapes; 0.7 inlined).
+    the loops scalar (1.2 us an update for the four shapes; 0.8 inlined).
     """
     nb = N_BINS
     o = s * N_MU
@@ -793,6 +801,8 @@ def track_prior(marg: np.ndarray, p: np.ndarray, out: np.ndarray, scratch: np.nd
     ``scratch``: at least :data:`TRACK_SCRATCH_SIZE` floats (the kernel's weights and
     ``marg`` padded with zeros).
     """
+    if scratch.shape[0] < TRACK_SCRATCH_SIZE:
+        raise ValueError("track_prior: scratch holds fewer than TRACK_SCRATCH_SIZE floats")
     width = (p[PF.MU_MAX] - p[PF.MU_MIN]) / N_MU
     sig = p[PF.TRACK_STD] / width
     reach = min(int(3.0 * sig) + 1, N_MU)
