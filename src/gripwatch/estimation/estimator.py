@@ -824,10 +824,11 @@ def run_kernel(
                     clock[K_MU_STALE + i] = 1.0
             if clock[K_MU_STALE + i] > 0.0:
                 pf.marginal(pf_state, i, pf_marg[0, i])
-                clock[K_MU_MEAN + i], clock[K_MU_STD + i] = pf.moments_of(pf_marg[0, i], mus,
-                                                                          pf_p)
-                if track:
+                if track:  # the fused moments below are reported (and split the axles)
                     pf.track_prior(pf_marg[0, i], pf_p, pf_marg[1, i], pf_scratch)
+                else:
+                    clock[K_MU_MEAN + i], clock[K_MU_STD + i] = pf.moments_of(
+                        pf_marg[0, i], mus, pf_p)
                 clock[K_MU_STALE + i] = 0.0
                 changed |= 1 << i
             mean = clock[K_MU_MEAN + i]
