@@ -135,7 +135,8 @@ N_LOADS = 5
 K_T_PREV, K_STARTED = 0, 1
 K_PF_LAST = 2  # 4 entries: time of each wheel's last peak-friction update
 K_MU_MEAN = 6  # 4 entries: each wheel's peak-friction mean and one-sigma, as last computed
-K_MU_STD = 10  # (the posterior changes only when it is updated)
+K_MU_STD = 10  # (the posterior changes only when it is updated; with the track prior on,
+# the fused moments are the reported ones and these are not formed)
 K_MU_STALE = 14  # 4 entries: 1 when the posterior changed since its moments were computed
 K_FUSED_MEAN = 18  # 4 + 4 entries: the reported mu and sigma with the track partner's prior
 K_FUSED_STD = 22
