@@ -387,7 +387,6 @@ def _mirror_upper(P):
             P[c + 3, r + 3] = a33
 
 
-
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
 def _bound_diagonal(P, var_bounds):
     """Diagonal within [var_min, var_max]: a too-large variance scales its row and column."""
