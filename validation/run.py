@@ -1,4 +1,4 @@
-"""The validation tables of the README, measured: ``python validation/run.py [--quick]``.
+"""The validation tables of docs/validation.md, measured: ``python validation/run.py [--quick]``.
 
 1. Estimator accuracy on the project's own simulated logs with model mismatch (truth car:
    mass +5 %, inertias +10 %, a Magic Formula tire the estimator never sees; estimator:
@@ -116,6 +116,29 @@ def accuracy(sensors: str, maneuvers, mus, seeds=(1,)) -> str:
                  f" {cover:.2f} (all runs) | | |")
     return "\n".join(lines), runs
 
+
+def normal_forces_given_mass(maneuvers=MANEUVERS, mus=MUS, seed: int = 1) -> str:
+    """Fz per wheel when the estimator is given the truth car's masses (its inertias, tires
+    and drag still the nominal ones): how much of the Fz miss is the mass alone."""
+    nominal = load_vehicle()
+    truth = perturbed_vehicle(nominal)
+    told_mass = perturbed_vehicle(nominal, inertia_factor=1.0)
+    worst = []
+    for maneuver in maneuvers:
+        for mu in mus:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                log = simulate(maneuver, mu=mu, vehicle=truth, seed=seed)
+            est = estimate(log, told_mass).frame
+            q = estimation_metrics(log, est, nominal)["quantities"]  # the tables' scale
+            worst.append(max(q[f"fz_{w}"]["rmse_pct"] for w in WHEEL_NAMES))
+    worst = np.array(worst)
+    misses = [f"{m} mu {mu} {v:.1f}" for (m, mu), v in
+              zip([(m, mu) for m in maneuvers for mu in mus], worst, strict=True)
+              if v > 5.0]
+    return (f"Fz per wheel RMSE (worst wheel) <= 5 % of the static wheel load in "
+            f"{int(np.sum(worst <= 5.0))}/{len(worst)} runs, median {np.median(worst):.2f} %;"
+            f" misses: {', '.join(misses) or 'none'}")
 
 def per_run_table(runs) -> str:
     lines = ["| maneuver | mu | vx | beta deg | roll deg | Fx % | Fy axle % | Fz % | mu used |"
@@ -320,7 +343,7 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="two maneuvers, two mu values")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1],
                         help="simulation seeds of the accuracy tables (noise, biases): each"
-                             " run once per seed (default: 1, the README's)")
+                             " run once per seed (default: 1, the tables')")
     args = parser.parse_args(argv)
     started = time.perf_counter()
     maneuvers = MANEUVERS[:2] if args.quick else MANEUVERS
@@ -339,6 +362,8 @@ def main(argv=None) -> int:
         print(f"{consistency()}\n\n{consistency(sensors='paper')}\n")
         print(f"\n### Coverage of the reported 2-sigma bands\n\n{coverage()}\n")
         print(f"\n### Input checks on logs whose sensors are right\n\n{plausibility()}\n")
+        print("\n### Normal forces given the truth car's mass (standard sensors)\n\n"
+              f"{normal_forces_given_mass()}\n")
     print(f"\n### Reference logs (independent multibody model)\n\n{reference_logs()}\n")
     print(f"\n### Detection against the truth\n\n{detection()}\n")
     print(f"\n### Grades\n\n{grades()}\n")

@@ -75,7 +75,7 @@ def test_benign_drive_raises_nothing(runs):
 
 @pytest.mark.xfail(strict=True, reason="issue 4, not met: on mu 0.3 a tire at 0.8 of the "
                    "friction uses 0.24 of a dry road's, and the peak friction is not identified "
-                   "before the limit (README, Detection against the truth)")
+                   "before the limit (docs/validation.md, Detection against the truth)")
 @pytest.mark.parametrize("maneuver", ("ramp-steer", "lane-change"))
 def test_friction_warning_before_the_limit_on_a_low_friction_road(maneuver):
     nominal = load_vehicle()

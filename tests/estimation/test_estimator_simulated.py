@@ -126,7 +126,7 @@ def test_a_stop_reads_the_body_rate_gyros_offsets_as_far_as_their_prior_lets_it(
     """Roll- and pitch-rate gyros 0.005 rad/s off (50 times the filter's prior of 1e-4):
     at rest (after twice standstill_time, the body settled) their readings move the offsets
     towards the truth and the roll error comes down; the tight prior keeps them from going
-    all the way (README: a wider prior is the remedy, at a price on clean logs)."""
+    all the way (docs/usage.md: a wider prior is the remedy, at a price on clean logs)."""
     from gripwatch.estimation.estimator import EstimatorTuning
 
     nominal, truth = cars
@@ -437,7 +437,7 @@ def test_a_steering_sensors_offset_is_learnt(cars):
 
 def test_an_uncalibrated_gyro_is_learnt_with_its_documented_tuning(cars):
     """A gyro offset of 0.008 rad/s, eight times the default prior's sigma: the default
-    learns it slowly (0.0059 after 150 s), the wider prior the README names within 10 s,
+    learns it slowly (0.0059 after 150 s), the wider prior docs/usage.md names within 10 s,
     and keeps it (the offsets do not decay, tau_bias 1e5 s); with the 600 s decay of the
     former default the learnt offset fell back to 0.0066 within 150 s."""
     from gripwatch.estimation.ekf import FilterTuning

@@ -972,7 +972,7 @@ class FilterTuning:
     yaw-rate gyro's offset prior is 1e-3 rad/s (1e-4 until the steer's offset became a state,
     ``bias_steer``, 2 mrad): with the offsets not decaying (``tau_bias``) it takes an
     uncalibrated gyro's +-0.01 rad/s without a false event in the ten-minute benign drive,
-    at a small price on the short maneuvers' sideslip (README, "Using it").
+    at a small price on the short maneuvers' sideslip (docs/usage.md, "Sensor offsets").
     """
 
     model: ModelTuning = field(default_factory=ModelTuning)

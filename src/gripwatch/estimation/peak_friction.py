@@ -153,8 +153,8 @@ Identifiability
     the gate it holds at 0.67-0.72 while its sigma widens to 0.31 (the memory fading). It
     also stops each bin's stiffness learning from such points. Its price: the mu 0.3
     braking's rear left, on the low-friction threshold (upper bound 0.400), is no longer
-    called slippery (README); the other runs moved by the last digit (thresholds of 0.25-1
-    alike). A gate on the slip itself selects the points whose noise is large: fed 30 min
+    called slippery (docs/validation.md); the other runs moved by the last digit (thresholds
+    of 0.25-1 alike). A gate on the slip itself selects the points whose noise is large: fed 30 min
     of white slip noise of 0.0015 (under the floors) at a steady force of 0.03, it let a
     few through and the median fell from 0.81 to 0.31, wide (0.35; ungated: 0.78). Taking
     the noise's share off the slip's magnitude instead (a positive-part shrink) raised 39

@@ -330,7 +330,7 @@ class ModelTuning:
         tau_bias: s, correlation time of the sensor biases, the steering sensor's too
             (Gauss-Markov): 1e5 s, constant over a drive, as a sensor's offset is. It was
             600 s while the filter took the steer as exact, when an undecayed yaw-rate bias
-            followed the steer's offset over an hour (README, "Using it").
+            followed the steer's offset over an hour (docs/usage.md, "Sensor offsets").
         lock_omega, lock_width: rad/s, a wheel turning slower than lock_omega (blend width
             lock_width) counts as locked: eq. (7) is switched off, since the brake torque then
             no longer says what the tire transmits.
@@ -804,7 +804,7 @@ def slip_steer(u, p):
     white noise (0.5 mrad on the simulator's logs) entered every front prior's slip as an
     error in the regressor, which pulled the cornering stiffness down as errors in
     variables do: on three 90 s benign drives it fell from 14 to 5.2-8.0 /rad (13.4-13.7
-    with a noise- and bias-free steer); relaxed, it held at 10.3-12.2 (README). Only the
+    with a noise- and bias-free steer); relaxed, it held at 10.3-12.2 (docs/validation.md). Only the
     steer is
     relaxed: the slip's other terms, (v_y + x_i r) / v_x, come from the filter's states,
     which are smooth already.
