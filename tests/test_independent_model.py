@@ -178,30 +178,35 @@ def test_the_filter_learns_the_foreign_tires_cornering_stiffness(lane_change):
     assert rmse(est_learnt) < 0.8 * rmse(est_held), (rmse(est_learnt), rmse(est_held))
 
 
-def test_the_sideslip_s_slow_error_keeps_the_ramp_steer_s_peak_friction_honest():
+def test_the_slow_errors_keep_the_ramp_steer_s_peak_friction_honest():
     """In a quasi-static ramp steer the filter's sideslip is too large while the tires are
     linear (its accelerometer bias and cornering stiffness trade against each other until
-    the turn settles), by as much as its own variance says, and correct at the limit.
-    Counted as white slip noise that error made a curve that bends too little, and the
-    peak friction read 1.14-1.16 (one sigma 0.05-0.07) on this mu 1.0 road, its 2-sigma
-    band covering the truth 0.65 of the time and within 0.1 of it 0.15; carried as each
-    fit's slow relative slip error (``slip_scale_time``) the band covers it (measured 1.00)
-    and the estimate is within 0.1 for 0.56: broader where it was wrong, not broad."""
+    the turn settles), by as much as its own variance says, and correct at the limit; the
+    inner wheels' friction in use carries the load transfer's and the split's model errors.
+    Counted as white noise (slip) and noise of 0.3 s (force) those errors made a curve that
+    bends too little, and the peak friction read 1.14-1.16 on this mu 1.0 road, its 2-sigma
+    band covering the truth 0.66 of the time and within 0.1 of it 0.15. Carried as slow
+    errors of each fit, the slip's (``slip_scale_time``) or the force's
+    (``force_bias_time``), the band covers it (measured 1.00 with either) and the estimate
+    is within 0.1 for 0.57 (slip), 0.69 (force) and 0.82 (both, the default)."""
     from gripwatch.estimation.estimator import EstimatorTuning
     from gripwatch.estimation.peak_friction import PeakFrictionTuning
 
     vehicle = _reference_vehicle()
     log = im.simulate_log(im.maneuvers(1.0)["ramp-steer"], 1.0, seed=3)
 
-    def scores(tuning):
+    def scores(**peak_tuning):
+        tuning = EstimatorTuning(peak=PeakFrictionTuning(**peak_tuning))
         est = estimate(log, vehicle, tuning=tuning).frame
         peak = estimation_metrics(log, est, vehicle)["peak_mu"]
         assert all(peak[w]["window_s"] > 5.0 for w in WHEEL_NAMES)
         return (np.mean([peak[w]["coverage_2sigma"] for w in WHEEL_NAMES]),
                 np.mean([peak[w]["time_in_band"] for w in WHEEL_NAMES]))
 
-    white = EstimatorTuning(peak=PeakFrictionTuning(slip_scale_time=0.0))
-    cover, in_band = scores(EstimatorTuning())
-    cover_white, in_band_white = scores(white)
-    assert cover >= 0.9 and in_band >= 0.45
+    cover, in_band = scores()
+    assert cover >= 0.9 and in_band >= 0.7
+    for one_state in ({"slip_scale_time": 0.0}, {"force_bias_time": 0.0}):
+        cover_one, in_band_one = scores(**one_state)
+        assert cover_one >= 0.9 and in_band_one >= 0.45, one_state
+    cover_white, in_band_white = scores(slip_scale_time=0.0, force_bias_time=0.0)
     assert cover_white < 0.8 and in_band_white < 0.3

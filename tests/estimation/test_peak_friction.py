@@ -229,15 +229,16 @@ def test_friction_in_use_above_the_estimate_lifts_it_at_once(rng):
 def test_a_force_with_a_model_bias_is_not_a_confident_lower_bound(rng):
     """An inner wheel whose share of the axle's force is a model (twice the truth on the
     independent car): counted as a slow bias, its friction in use no longer pins the peak
-    friction from below; the same points without it do."""
+    friction from below; the same points without it do. The bias is a share of the force,
+    as the estimator's split error is."""
     plain, biased = Wheel(), Wheel()
     for s in np.linspace(0.0, 4.0 * 0.8 / 20.0, 250):  # into saturation at 0.8
         y = tire(0.8, s) + rng.normal(0, 0.01)
         plain.feed(y, 0.0, s)
-        biased.feed(y, 0.0, s, force_bias_var=(0.3 * 0.8 * 4000.0) ** 2)
+        biased.feed(y, 0.0, s, force_bias_var=(0.3 * y * 4000.0) ** 2)
     (m_plain, sd_plain), (m_biased, sd_biased) = plain.moments(), biased.moments()
     assert abs(m_plain - 0.8) < 0.05 and abs(m_biased - 0.8) < 0.05  # same centre
-    assert sd_biased > 1.5 * sd_plain  # measured: 0.086 against 0.051
+    assert sd_biased > 1.3 * sd_plain  # measured: 0.076 against 0.051
     # the biased wheel's posterior keeps weight below the friction it seems to use
     marg = np.empty(pf.N_MU)
     pf.marginal(biased.state, 0, marg)
@@ -245,6 +246,44 @@ def test_a_force_with_a_model_bias_is_not_a_confident_lower_bound(rng):
     pf.marginal(plain.state, 0, marg)
     assert below > 0.1 > 100.0 * marg[plain.mus < 0.75].sum() / marg.sum()
 
+
+
+@pytest.mark.parametrize("as_state, covered", ((True, True), (False, False)))
+def test_an_unloaded_wheel_read_too_high_keeps_the_truth_in_its_band(as_state, covered):
+    """The CommonRoad ramp steer's inner wheels: unloaded (1500 N of a static 2800 N), their
+    friction in use read 25 % high through the load transfer's and the split's model errors,
+    which the estimator's sigmas hold (30 % of the force here). Carried as a slow error of
+    each bin's fit the 2-sigma band holds the road's 0.8 at 0.94 of it (measured: 1.018 +-
+    0.120); counted as noise of 0.3 s it does not (1.032 +- 0.110)."""
+    rng = np.random.default_rng(0)
+    mu = 0.8
+    w = Wheel(pf.PeakFrictionTuning(force_bias_time=3.0 if as_state else 0.0))
+    for s in np.linspace(0.0, np.arctanh(0.94) * mu / 20.0, 500):  # a 20 s ramp
+        y = 1.25 * tire(mu, s) + rng.normal(0, 0.01)
+        w.feed(y, 0.0, s, fz=1500.0, static_load=2800.0,
+               force_bias_var=(0.3 * y * 1500.0) ** 2)
+    m, sd = w.moments()
+    assert m > 0.95  # it reads high either way
+    assert (abs(m - mu) <= 2.0 * sd) is covered
+
+
+def test_the_force_bias_state_is_a_unit_gauss_markov_process():
+    """Between updates each bin's bias relaxes to zero and its variance to one, its
+    covariances with the other states decaying with it."""
+    p = pf.PeakFrictionTuning(force_bias_time=2.0).pack()
+    state = pf.new_peak_friction_state(p, 1)
+    state[0, pf.G.BIAS] = 1.5
+    state[0, pf.G.PBB] = 0.2
+    state[0, pf.G.PYB] = 0.1
+    pf._force_bias_time_update(state, 0, 1.0, 2.0)
+    a = np.exp(-0.5)
+    np.testing.assert_allclose(state[0, pf.G.BIAS], 1.5 * a)
+    np.testing.assert_allclose(state[0, pf.G.PYB], 0.1 * a)
+    np.testing.assert_allclose(state[0, pf.G.PBB], 0.2 * a * a + 1.0 - a * a)
+    for _ in range(40):
+        pf._force_bias_time_update(state, 0, 1.0, 2.0)
+    np.testing.assert_allclose(state[0, pf.G.PBB], 1.0, rtol=1e-6)
+    np.testing.assert_allclose(state[0, pf.G.BIAS], 0.0, atol=1e-8)
 
 def test_a_lower_surface_shows_once_the_tire_saturates_there(rng):
     w = Wheel()

@@ -50,9 +50,10 @@ Why a grid posterior (and not an EKF/RLS on mu)
 
 Stiffness
     The stiffnesses ``c_x, c_y`` are unknown too, and their error trades against mu in the
-    bend of the curve. Each (mu, shape) bin carries its own Kalman filter on ``(c_x, c_y)``
-    and the slip error ``rho`` (a Rao-Blackwellised grid): the stiffness that bin would need
-    is learned from the linear part of the curve (gentle driving); the bin's weight is the
+    bend of the curve. Each (mu, shape) bin carries its own Kalman filter on ``(c_x, c_y)``,
+    the slip error ``rho`` and the force's slow error (below; a Rao-Blackwellised grid): the
+    stiffness that bin would need is learned from the linear part of the curve (gentle
+    driving); the bin's weight is the
     innovation likelihood (which includes the stiffness uncertainty) times the prior density
     of the stiffness it has moved to (``stiffness_prior_weight``), so that no bin fits the
     data with an implausible stiffness for free. Where the tire slides (``x`` large) the
@@ -98,14 +99,39 @@ Model error and the slip and force noise
     prediction costs nothing, so a sliding tire bounds mu from below (``mu >= |F|/Fz``) and
     only loosely from above.
 
+The normal force's and the split's slow error
+    ``y`` divides a force by a normal force, and on an inner wheel both are partly models: the
+    load transfer (CG height, roll-stiffness split; ``transfer_rel_std``) and the axle's
+    left/right split of the lateral force (unobservable). Their errors are biases that last as
+    long as the turn: on the CommonRoad car's ramp steer on mu 0.8 the inner wheels' friction
+    in use read 0.94 where the truth was 0.75 (normal force 905 against 655 N, lateral force
+    849 against 489 N, each inside its reported 1.5 sigma). Counted as noise of correlation
+    time ``load_corr_time`` (0.3 s), a 10 s turn was 33 independent draws of that error, and
+    the inner wheels read 1.09 +- 0.09 on the mu 0.8 road. So each bin's filter carries a
+    fourth state beside ``c_x, c_y, rho``: the error of ``y`` in units of its current
+    sigma, ``y_meas = y + bias * bias_std``, a Gauss-Markov process of unit variance and
+    correlation time ``force_bias_time`` (3 s). ``bias_std`` is the square root of the
+    variance the caller passes (the normal force's and the split's), signed by the load
+    transfer (negative where the wheel carries less than its static load): both model errors
+    follow the transfer, and change sign with it in a steering reversal, where an unsigned
+    bias read a sine with dwell on mu 0.5 as 0.88 (its band covering the truth 0.53 of the
+    time). Measured (seed 1; seeds 2 and 3 of the same maneuvers, not used to choose
+    anything, in brackets): over the 15 CommonRoad runs the band covers the truth 0.93 -> 0.97
+    (0.91 -> 0.97, 0.94 -> 0.975) of the evaluation time, within 0.1 0.54 -> 0.58 (0.54 ->
+    0.58, 0.52 -> 0.55), the mu 0.8 ramp steer covered 0.53 -> 0.93 (0.63 -> 1.00 on both); the
+    project's own 24 runs within 0.1 0.932 -> 0.937 (0.925 -> 0.928, 0.930 -> 0.941), covered
+    0.983 (unchanged); the reference logs as they were. ``force_bias_time = 0`` restores the
+    noise of correlation time ``load_corr_time``.
+
 Correlated evidence
     The inputs are filtered estimates and their errors are slow: counting each 100 Hz sample
     as new evidence would make the posterior overconfident. Each wheel is updated every
     ``update_period`` seconds, and an update's log likelihood is weighted by
     ``elapsed / tau``, ``tau`` the variance-weighted correlation time of its error terms
-    (force noise ``corr_time``, normal-force error ``load_corr_time``, slip error
-    ``slip_corr_time``, shape error ``shape_corr_time``), i.e. the number of independent
-    samples it holds. The ``-1/2 log S`` normaliser of the Gaussian likelihood is left out:
+    (force noise and the bins' own states ``corr_time``, normal-force error ``load_corr_time``
+    where it is not a state, slip error ``slip_corr_time``, shape error ``shape_corr_time``),
+    i.e. the number of independent samples it holds. The ``-1/2 log S`` normaliser of the
+    Gaussian likelihood is left out:
     it differs between bins (a saturated bin predicts a force insensitive to the slip) and,
     repeated at every update on errors that are in fact slow biases, made a confident
     friction-in-use estimate out of gentle driving; without it ambiguous evidence keeps the
@@ -208,7 +234,7 @@ are the lateral C and E (PCY1, PEY1) of real tires' property files in ``shared/d
 (1.48, -0.35), ``MagicFormula52`` (1.89, 0.46)."""
 N_SHAPES = SHAPES.shape[0]
 N_BINS = N_MU * N_SHAPES
-SCRATCH_SIZE = 5 * N_BINS
+SCRATCH_SIZE = 7 * N_BINS
 """Floats of the scratch array :func:`peak_friction_update` needs."""
 TRACK_SCRATCH_SIZE = 5 * N_MU + 1
 """Floats of the scratch array :func:`track_prior` needs (at most :data:`SCRATCH_SIZE`)."""
@@ -254,9 +280,14 @@ class G(IntEnum):
     PXR = 7  # its covariance with the stiffnesses
     PYR = 8
     PRR = 9
+    BIAS = 10  # the slow error of y = |F| / Fz in this bin's fit, in its sigmas (below), -
+    PXB = 11  # its covariance with the stiffnesses and the slip error
+    PYB = 12
+    PRB = 13
+    PBB = 14
 
 
-N_ROWS = 10
+N_ROWS = 15
 
 
 class PF(IntEnum):
@@ -297,9 +328,10 @@ class PF(IntEnum):
     SLIP_SCALE_TIME = 32
     SLIP_SCALE_MAX = 33
     MIN_SLIP_SNR = 34
+    FORCE_BIAS_TIME = 35
 
 
-N_PF = 35
+N_PF = 36
 
 
 @dataclass(frozen=True)
@@ -329,7 +361,7 @@ class PeakFrictionTuning:
     identified_std: float = 0.1  # posterior sigma below which mu counts as identified
     y_std_floor: float = 0.01  # floor of the normalised force noise
     corr_time: float = 0.1  # s, correlation time of the force noise (filtered estimates)
-    load_corr_time: float = 0.3  # s, of the normal-force error (transfer model: a bias)
+    load_corr_time: float = 0.3  # s, of the normal-force error, with force_bias_time = 0
     slip_corr_time: float = 0.1  # s, of the slip error not in rho (longitudinal, floors)
     shape_corr_time: float = 0.1  # s, of the tire-shape model error
     report_median: bool = True  # report the posterior median (else the mean)
@@ -347,6 +379,9 @@ class PeakFrictionTuning:
     slip_scale_max: float = 0.15  # largest one-sigma of that relative error, -
     # no update where the slip is within its noise: s_x^2 / var_x + s_y^2 / var_y below this
     min_slip_snr: float = 1.0
+    # s, correlation time of the slow error of |F| / Fz (the normal force's and the axle
+    # split's), carried in each bin's fit (0: counted with load_corr_time instead)
+    force_bias_time: float = 3.0
 
     def pack(self) -> np.ndarray:
         if not self.y_std_floor > 0.0:
@@ -389,6 +424,11 @@ def reset_peak_friction(state: np.ndarray, p: np.ndarray) -> None:
             state[w, G.PYR, b] = 0.0
             # at the largest: the first update scales it down to the filter's
             state[w, G.PRR, b] = p[PF.SLIP_SCALE_MAX] ** 2 if p[PF.SLIP_SCALE_TIME] > 0 else 0.0
+            state[w, G.BIAS, b] = 0.0
+            state[w, G.PXB, b] = 0.0
+            state[w, G.PYB, b] = 0.0
+            state[w, G.PRB, b] = 0.0
+            state[w, G.PBB, b] = 1.0 if p[PF.FORCE_BIAS_TIME] > 0 else 0.0
 
 
 def new_peak_friction_state(p: np.ndarray, n_wheels: int = 4) -> np.ndarray:
@@ -545,7 +585,22 @@ def _slip_scale_time_update(state: np.ndarray, wheel: int, elapsed: float, corr_
         state[wheel, G.RHO, b] *= f
         state[wheel, G.PXR, b] *= f
         state[wheel, G.PYR, b] *= f
+        state[wheel, G.PRB, b] *= f
         state[wheel, G.PRR, b] = variance if over else prr
+
+
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
+def _force_bias_time_update(state: np.ndarray, wheel: int, elapsed: float, corr_time: float
+                            ) -> None:
+    """Each bin's slow error of ``y = |F| / Fz``, in its sigmas, as a first-order
+    Gauss-Markov process of unit variance and correlation time ``corr_time`` s."""
+    a = math.exp(-elapsed / corr_time)
+    for b in range(N_BINS):
+        state[wheel, G.BIAS, b] *= a
+        state[wheel, G.PXB, b] *= a
+        state[wheel, G.PYB, b] *= a
+        state[wheel, G.PRB, b] *= a
+        state[wheel, G.PBB, b] = a * a * state[wheel, G.PBB, b] + (1.0 - a * a)
 
 
 @njit(cache=True, error_model="numpy", **NO_REFCOUNT)
@@ -619,8 +674,10 @@ def peak_friction_update(
     friction at that load, and the tire's peak at the current load is
     ``mu (1 + load_sensitivity (Fz / static_load - 1))`` (0: no load sensitivity).
     ``force_bias_var`` (N^2) is a slowly varying error of the resultant force beside its
-    noise (the model error of an axle's left/right split): it counts with the normal force's
-    correlation time. The caller applies the speed and period gates.
+    noise (the model error of an axle's left/right split): with the normal force's variance
+    it makes the sigma of each bin's bias state, signed by ``normal_force - static_load``
+    (module docstring; with ``force_bias_time = 0`` both count as noise of correlation time
+    ``load_corr_time``). The caller applies the speed and period gates.
     """
     _diffuse(state, wheel, p, elapsed, scratch)
     t_scale = p[PF.SLIP_SCALE_TIME]
@@ -631,6 +688,9 @@ def peak_friction_update(
                       p[PF.SLIP_SCALE_MAX] ** 2)
         _slip_scale_time_update(state, wheel, elapsed, t_scale, rel_var)
     fz = normal_force
+    t_bias = p[PF.FORCE_BIAS_TIME]
+    if t_bias > 0.0:
+        _force_bias_time_update(state, wheel, elapsed, t_bias)  # before the gates, as rho's
     if fz < p[PF.MIN_LOAD]:
         return False
     smag = np.sqrt(slip_x * slip_x + slip_y * slip_y)
@@ -641,8 +701,17 @@ def peak_friction_update(
     # noise of y = |F|/Fz: force noise and normal-force noise, each relative
     fvar = force_var + p[PF.FORCE_STD_FLOOR] ** 2
     var_y = fvar / (fz * fz) + p[PF.Y_STD_FLOOR] ** 2  # force noise: short-lived
-    # normal-force error and the force's model bias: slow
+    # normal-force error and the force's model bias: slow (each bin's BIAS carries it, or
+    # counted with its correlation time)
     var_z = (y * y * normal_force_var + force_bias_var) / (fz * fz)
+    # signed sigma of that error: the load transfer's model error and the split's both
+    # follow the transfer (static_load above or below the load)
+    bias_std = 0.0
+    if t_bias > 0.0:
+        bias_std = np.sqrt(var_z)
+        if fz < static_load:
+            bias_std = -bias_std
+        var_z = 0.0
     vsx = slip_x_var + p[PF.SLIP_X_STD_FLOOR] ** 2
     vsy = slip_y_var + p[PF.SLIP_Y_STD_FLOOR] ** 2
     if slip_x * slip_x / vsx + slip_y * slip_y / vsy < p[PF.MIN_SLIP_SNR]:
@@ -684,41 +753,57 @@ def peak_friction_update(
     csx = p[PF.C_REL_STD] * cx0
     csy = p[PF.C_REL_STD] * cy0
     rho_max = p[PF.SLIP_SCALE_MAX]  # the largest error admitted bounds the mean too
+    # The bins' filters in four passes: each bin's prediction and slopes, its innovation
+    # (likelihood and gains), then the stiffnesses' and the slip error's update, then the
+    # bias's. In one loop the fourteen rows of the state took LLVM past its limit of run-time
+    # alias checks, and it stayed scalar (1.1 -> 4.9 us an update). scratch: [0, nb) the
+    # log likelihood; the slopes, then the gains, take the places of e, x, g, g' once read.
+    for b in range(N_BINS):
+        e = scratch[nb + b]
+        g = scratch[3 * nb + b]
+        dg = scratch[4 * nb + b]
+        cx = state[wheel, G.CX, b]
+        cy = state[wheel, G.CY, b]
+        rho = state[wheel, G.RHO, b]
+        sy_r = slip_y * (1.0 + rho)
+        ex = cx * slip_x
+        ey = cy * sy_r
+        # d h / d c: dh/de = g'(x); de/dcx = cx sx^2 / e
+        scratch[nb + b] = dg * cx * sx2 / e
+        scratch[3 * nb + b] = dg * cy * ey * slip_y / e  # d h / d rho
+        scratch[4 * nb + b] = dg * cy * sy_r * sy_r / e
+        # slip noise through this bin's slope dh/ds = g' c^2 s / e (errors in variables)
+        dsx = dg * cx * ex / e
+        dsy = dg * cy * (1.0 + rho) * ey / e
+        scratch[5 * nb + b] = dsx * dsx * vsx + dsy * dsy * vsy
+        scratch[6 * nb + b] = g  # times mu below
     for s in range(N_SHAPES):
         o = s * N_MU
         for k in range(N_MU):
             b = o + k
             mu = mus[k] * load_factor
-            e = scratch[nb + b]
+            hx = scratch[nb + b]
             x = scratch[2 * nb + b]
-            g = scratch[3 * nb + b]
-            dg = scratch[4 * nb + b]
-            cx = state[wheel, G.CX, b]
-            cy = state[wheel, G.CY, b]
-            rho = state[wheel, G.RHO, b]
-            sy_r = slip_y * (1.0 + rho)
-            ex = cx * slip_x
-            ey = cy * sy_r
-            h = mu * g
-            # d h / d c: dh/de = g'(x); de/dcx = cx sx^2 / e
-            hx = dg * cx * sx2 / e
-            hy = dg * cy * sy_r * sy_r / e
-            # slip noise through this bin's slope dh/ds = g' c^2 s / e (errors in variables)
-            dsx = dg * cx * ex / e
-            dsy = dg * cy * (1.0 + rho) * ey / e
-            hr = dg * cy * ey * slip_y / e  # d h / d rho
+            hr = scratch[3 * nb + b]
+            hy = scratch[4 * nb + b]
+            var_s = scratch[5 * nb + b]
+            h = mu * scratch[6 * nb + b] + state[wheel, G.BIAS, b] * bias_std
             pxx = state[wheel, G.PXX, b]
             pxy = state[wheel, G.PXY, b]
             pyy = state[wheel, G.PYY, b]
             pxr = state[wheel, G.PXR, b]
             pyr = state[wheel, G.PYR, b]
             prr = state[wheel, G.PRR, b]
-            # P h' of the bin's (c_x, c_y, rho) filter, and h P h'
-            phx = pxx * hx + pxy * hy + pxr * hr
-            phy = pxy * hx + pyy * hy + pyr * hr
-            phr = pxr * hx + pyr * hy + prr * hr
-            var_c = hx * phx + hy * phy + hr * phr
-            var_s = dsx * dsx * vsx + dsy * dsy * vsy
+            pxb = state[wheel, G.PXB, b]
+            pyb = state[wheel, G.PYB, b]
+            prb = state[wheel, G.PRB, b]
+            pbb = state[wheel, G.PBB, b]
+            # P h' of the bin's (c_x, c_y, rho, bias) filter (d h / d bias = bias_std), h P h'
+            phx = pxx * hx + pxy * hy + pxr * hr + pxb * bias_std
+            phy = pxy * hx + pyy * hy + pyr * hr + pyb * bias_std
+            phr = pxr * hx + pyr * hy + prr * hr + prb * bias_std
+            phb = pxb * hx + pyb * hy + prb * hr + pbb * bias_std
+            var_c = hx * phx + hy * phy + hr * phr + bias_std * phb
             xm = min(x, 1.0)
             var_m = (shape_err * mu * xm) ** 2
             S = var_y + var_z + var_c + var_s + var_m
@@ -728,39 +813,60 @@ def peak_friction_update(
             # beyond the peak a real tire's force falls off: a deficit up to falloff*mu is free
             ramp = min((x - 1.5) / 4.5, 1.0)
             r = min(rr + falloff * mu * ramp, 0.0) if (rr < 0.0 and x > 1.5) else rr
-            loglik = -0.5 * weight * r * r / S
-            # stiffness update where the stiffness matters (the linear and bend region)
-            kx = phx / S
-            ky = phy / S
-            kr = phr / S
-            cx_new = min(max(cx + kx * rr, c_min), c_max)
-            cy_new = min(max(cy + ky * rr, c_min), c_max)
-            rho_new = min(max(rho + kr * rr, -rho_max), rho_max)
-            # the prior of the stiffness, charged as the bin's stiffness moves (the
-            # innovation likelihood alone, without its normaliser, would let a bin buy any
-            # fit with an implausible stiffness)
-            dxn = (cx_new - cx0) / csx
-            dyn = (cy_new - cy0) / csy
-            dxo = (cx - cx0) / csx
-            dyo = (cy - cy0) / csy
-            penalty = spw * 0.5 * ((dxn * dxn + dyn * dyn) - (dxo * dxo + dyo * dyo))
-            update = x < 1.5 and (hx != 0.0 or hy != 0.0)
-            # Blends by u in {0, 1}, exact for finite values, not selects: LLVM makes a
-            # select between a new value and the one loaded from the same place a masked
-            # store, which is microcoded on AMD (this loop took 2.5 us a wheel, now 1.5).
-            u = 1.0 if update else 0.0
-            v = 1.0 - u
-            scratch[b] = loglik - penalty * u
-            state[wheel, G.CX, b] = cx_new * u + cx * v
-            state[wheel, G.CY, b] = cy_new * u + cy * v
-            state[wheel, G.RHO, b] = rho_new * u + rho * v
-            # P - K S K'
-            state[wheel, G.PXX, b] = max(pxx - kx * kx * S, 1e-6) * u + pxx * v
-            state[wheel, G.PXY, b] = (pxy - kx * ky * S) * u + pxy * v
-            state[wheel, G.PYY, b] = max(pyy - ky * ky * S, 1e-6) * u + pyy * v
-            state[wheel, G.PXR, b] = (pxr - kx * kr * S) * u + pxr * v
-            state[wheel, G.PYR, b] = (pyr - ky * kr * S) * u + pyr * v
-            state[wheel, G.PRR, b] = max(prr - kr * kr * S, 0.0) * u + prr * v
+            # the filters update where the stiffness matters (the linear and bend region);
+            # u in {0, 1} scales the step, so that the passes below need no select (LLVM
+            # makes a select between a new value and the one loaded from the same place a
+            # masked store, which is microcoded on AMD)
+            u = 1.0 if (x < 1.5 and (hx != 0.0 or hy != 0.0)) else 0.0
+            scratch[b] = -0.5 * weight * r * r / S
+            scratch[nb + b] = phx / S
+            scratch[2 * nb + b] = phy / S
+            scratch[3 * nb + b] = phr / S
+            scratch[4 * nb + b] = phb / S
+            scratch[5 * nb + b] = S * u
+            scratch[6 * nb + b] = rr * u
+    for b in range(N_BINS):
+        kx = scratch[nb + b]
+        ky = scratch[2 * nb + b]
+        kr = scratch[3 * nb + b]
+        su = scratch[5 * nb + b]
+        ru = scratch[6 * nb + b]
+        cx = state[wheel, G.CX, b]
+        cy = state[wheel, G.CY, b]
+        # u = 0 leaves every row as it was: the means lie within their bounds, the
+        # variances above their floors
+        cx_new = min(max(cx + kx * ru, c_min), c_max)
+        cy_new = min(max(cy + ky * ru, c_min), c_max)
+        # the prior of the stiffness, charged as the bin's stiffness moves (the innovation
+        # likelihood alone, without its normaliser, would let a bin buy any fit with an
+        # implausible stiffness)
+        dxn = (cx_new - cx0) / csx
+        dyn = (cy_new - cy0) / csy
+        dxo = (cx - cx0) / csx
+        dyo = (cy - cy0) / csy
+        scratch[b] -= spw * 0.5 * ((dxn * dxn + dyn * dyn) - (dxo * dxo + dyo * dyo))
+        state[wheel, G.CX, b] = cx_new
+        state[wheel, G.CY, b] = cy_new
+        state[wheel, G.RHO, b] = min(max(state[wheel, G.RHO, b] + kr * ru, -rho_max), rho_max)
+        # P - K S K'
+        state[wheel, G.PXX, b] = max(state[wheel, G.PXX, b] - kx * kx * su, 1e-6)
+        state[wheel, G.PXY, b] = state[wheel, G.PXY, b] - kx * ky * su
+        state[wheel, G.PYY, b] = max(state[wheel, G.PYY, b] - ky * ky * su, 1e-6)
+        state[wheel, G.PXR, b] = state[wheel, G.PXR, b] - kx * kr * su
+        state[wheel, G.PYR, b] = state[wheel, G.PYR, b] - ky * kr * su
+        state[wheel, G.PRR, b] = max(state[wheel, G.PRR, b] - kr * kr * su, 0.0)
+    if t_bias > 0.0:
+        for b in range(N_BINS):
+            kx = scratch[nb + b]
+            ky = scratch[2 * nb + b]
+            kr = scratch[3 * nb + b]
+            kb = scratch[4 * nb + b]
+            su = scratch[5 * nb + b]
+            state[wheel, G.BIAS, b] += kb * scratch[6 * nb + b]
+            state[wheel, G.PXB, b] -= kx * kb * su
+            state[wheel, G.PYB, b] -= ky * kb * su
+            state[wheel, G.PRB, b] -= kr * kb * su
+            state[wheel, G.PBB, b] = max(state[wheel, G.PBB, b] - kb * kb * su, 0.0)
     # Bayes: weight times likelihood (shifted by its largest log value), normalised
     mx = -1e300
     for b in range(N_BINS):
