@@ -1,11 +1,12 @@
 """How often each reported 2-sigma band covers the truth: ``python validation/coverage.py``.
 
-The audit behind the sigma paragraph of docs/validation.md: the 28 runs of seven maneuvers on
-mu 0.3, 0.5, 0.8 and 1.0 (the truth car of the accuracy tables, seed 1) and the two reference logs,
-each quantity with a one-sigma column against its truth while the car moves (vx >= 3 m/s;
-the peak friction where it is identified). Prints, per quantity, the runs whose band covers
-the truth less than 0.9 of the time, and the median normalised RMS error (1 for an honest
-sigma, below 1 for a cautious one).
+The audit of the reported bands that docs/validation.md describes (its test-suite
+paragraph): the 28 runs of seven maneuvers on mu 0.3, 0.5, 0.8 and 1.0 (the truth car of the
+accuracy tables, seed 1) and the two reference logs, each quantity with a one-sigma column
+against its truth while the car moves (vx >= 3 m/s; the peak friction where it is
+identified). Prints, per quantity, the runs whose band covers the truth less than 0.9 of the
+time, and the median normalised RMS error (1 for an honest sigma, below 1 for a cautious
+one).
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The validation tables of docs/validation.md, measured: ``python validation/run.py [--quick]``.
+"""The validation tables of docs/validation.md and the README, measured:
+``python validation/run.py [--quick] [--seeds 1 2 3]``.
 
 1. Estimator accuracy on the project's own simulated logs with model mismatch (truth car:
    mass +5 %, inertias +10 %, a Magic Formula tire the estimator never sees; estimator:
@@ -11,7 +12,9 @@
 4. Grades: braking, a lane change and a ramp steer on 4 % up and down against the flat road.
 5. Filter consistency on the simulator's logs: NEES and NIS over 50 Monte Carlo runs
    (``validation/consistency.py``); the coverage of every reported 2-sigma band
-   (``validation/coverage.py``); the input checks on logs whose sensors are right.
+   (``validation/coverage.py``); the input checks on logs whose sensors are right; the
+   normal forces when the estimator is given the truth car's mass (how much of their miss
+   is the mass).
 6. An independent car on more maneuvers: logs of the CommonRoad multi-body model
    (``validation/independent_model.py``, needs ``pip install commonroad-vehicle-models``;
    its logs are cached in ``validation/.cache``), estimated with the reference logs' vehicle
