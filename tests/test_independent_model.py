@@ -187,8 +187,8 @@ def test_the_slow_errors_keep_the_ramp_steer_s_peak_friction_honest():
     bends too little, and the peak friction read 1.14-1.16 on this mu 1.0 road, its 2-sigma
     band covering the truth 0.66 of the time and within 0.1 of it 0.15. Carried as slow
     errors of each fit, the slip's (``slip_scale_time``) or the force's
-    (``force_bias_time``), the band covers it (measured 1.00 with either) and the estimate
-    is within 0.1 for 0.57 (slip), 0.69 (force) and 0.82 (both, the default)."""
+    (``force_bias_time``), the band covers it (measured 0.99-1.00 with either) and the
+    estimate is within 0.1 for 0.57 (slip), 0.68 (force) and 0.82 (both, the default)."""
     from gripwatch.estimation.estimator import EstimatorTuning
     from gripwatch.estimation.peak_friction import PeakFrictionTuning
 

@@ -143,20 +143,22 @@ def test_a_certain_slip_leaves_the_relative_slip_error_out(rng):
 
 
 def test_the_relative_slip_error_stays_bounded_and_each_fit_consistent(rng):
-    """Fed combined slips that the filter holds uncertain by 20 %, each bin's
-    (c_x, c_y, rho) covariance stays positive semi-definite, with rho coupled to both
-    stiffnesses, rho within its bound and its variance within the filter's (capped); the
-    tire's friction is still found once it saturates."""
+    """Fed combined slips that the filter holds uncertain by 20 %, each bin's (c_x, c_y, rho,
+    bias) covariance (the force read with a slow error of 20 %) stays positive
+    semi-definite, with rho coupled to both stiffnesses, rho within its bound and its
+    variance within the filter's (capped); the tire's friction is still found once it
+    saturates."""
     w = Wheel()
     cap = pf.PeakFrictionTuning().slip_scale_max
     for s in np.linspace(0.0, 4.0 * 0.6 / 20.0, 250):
-        w.feed(tire(0.6, np.hypot(s, 0.3 * s)) + rng.normal(0, 0.01), 0.3 * s, s,
-               slip_var=(0.2 * s) ** 2)
+        y = tire(0.6, np.hypot(s, 0.3 * s)) + rng.normal(0, 0.01)
+        w.feed(y, 0.3 * s, s, slip_var=(0.2 * s) ** 2, force_bias_var=(0.2 * y * 4000.0) ** 2)
     st = w.state[0]
     G = pf.G
-    cov = np.array([[st[G.PXX], st[G.PXY], st[G.PXR]],
-                    [st[G.PXY], st[G.PYY], st[G.PYR]],
-                    [st[G.PXR], st[G.PYR], st[G.PRR]]]).transpose(2, 0, 1)
+    cov = np.array([[st[G.PXX], st[G.PXY], st[G.PXR], st[G.PXB]],
+                    [st[G.PXY], st[G.PYY], st[G.PYR], st[G.PYB]],
+                    [st[G.PXR], st[G.PYR], st[G.PRR], st[G.PRB]],
+                    [st[G.PXB], st[G.PYB], st[G.PRB], st[G.PBB]]]).transpose(2, 0, 1)
     scale = np.sqrt(np.einsum("bii->bi", cov))
     corr = cov / (scale[:, :, None] * scale[:, None, :])
     assert np.linalg.eigvalsh(corr).min() > -1e-9
@@ -266,6 +268,60 @@ def test_an_unloaded_wheel_read_too_high_keeps_the_truth_in_its_band(as_state, c
     assert m > 0.95  # it reads high either way
     assert (abs(m - mu) <= 2.0 * sd) is covered
 
+
+
+@pytest.mark.parametrize("signed", (True, False))
+def test_a_load_transfer_error_keeps_its_sign_through_steering_reversals(signed):
+    """Steering reversals: the wheel is unloaded (1500 N of a static 2800 N) and read 30 %
+    high, then loaded (4100 N) and read 15 % low, as a transfer model that moves too little
+    load makes it; its sigma is 30 % of the transfer. Signed by the transfer, one slow state
+    explains both phases and the road's 0.8 is found (measured 0.785 +- 0.102); taken with
+    one sign throughout, the phases contradict each other and it reads 0.645 +- 0.084."""
+    rng = np.random.default_rng(2)
+    mu, static = 0.8, 2800.0
+    w = Wheel()
+    for _ in range(4):
+        for fz, read, sign in ((1500.0, 1.3, 1.0), (4100.0, 0.85, -1.0)):
+            for s in np.linspace(0.0, np.arctanh(0.9) * mu / 20.0, 40):  # to 0.9 of mu
+                y = read * tire(mu, s) + rng.normal(0, 0.01)
+                pf.peak_friction_update(w.state, 0, w.p, w.mus, 0.04, 0.0, y * fz, fz, 50.0**2,
+                                        50.0**2, 0.0, s, 1e-6, 1e-6, w.last, w.scratch, static,
+                                        0.0, (0.3 * (fz - static)) ** 2,
+                                        sign if signed else 1.0)
+    m, _sd = w.moments()
+    if signed:
+        assert abs(m - mu) < 0.05
+    else:
+        assert m < mu - 0.1
+
+
+def test_both_slow_errors_time_updates_keep_each_fit_s_covariance_valid():
+    """rho's variance scaled down to the filter's, and the bias's relaxed, each with its
+    row and column: a bin whose rho and bias were strongly correlated stays positive
+    semi-definite."""
+    G = pf.G
+    p = pf.PeakFrictionTuning().pack()
+    state = pf.new_peak_friction_state(p, 1)
+    rows = (G.PXX, G.PXY, G.PXR, G.PXB, G.PYY, G.PYR, G.PYB, G.PRR, G.PRB, G.PBB)
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(pf.N_BINS, 4, 4))
+    a[:, 3] = 0.95 * a[:, 2] + 0.3 * a[:, 3]  # the bias and rho share most of their error
+    cov = a @ a.transpose(0, 2, 1) + 1e-3 * np.eye(4)
+    cov[:, 2] *= 0.1
+    cov[:, :, 2] *= 0.1  # rho's sigma a tenth of the others'
+    for (i, j), row in zip(((0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2),
+                            (2, 3), (3, 3)), rows, strict=True):
+        state[0, row] = cov[:, i, j]
+    pf._slip_scale_time_update(state, 0, 0.1, 3.0, 1e-4)  # far below rho's variance
+    pf._force_bias_time_update(state, 0, 0.1, 3.0)
+    st = state[0]
+    out = np.array([[st[G.PXX], st[G.PXY], st[G.PXR], st[G.PXB]],
+                    [st[G.PXY], st[G.PYY], st[G.PYR], st[G.PYB]],
+                    [st[G.PXR], st[G.PYR], st[G.PRR], st[G.PRB]],
+                    [st[G.PXB], st[G.PYB], st[G.PRB], st[G.PBB]]]).transpose(2, 0, 1)
+    assert np.allclose(st[G.PRR], 1e-4)
+    scale = np.sqrt(np.einsum("bii->bi", out))
+    assert np.linalg.eigvalsh(out / (scale[:, :, None] * scale[:, None, :])).min() > -1e-9
 
 def test_the_force_bias_state_is_a_unit_gauss_markov_process():
     """Between updates each bin's bias relaxes to zero and its variance to one, its

@@ -778,10 +778,12 @@ def run_kernel(
                     # opposite signs, is a slow bias
                     bias = cfg[C_SPLIT_STD] * (share_l - load_share_l) * total
                     fy_split[2, i] = bias * bias
+                    fy_split[3, i] = bias if i == il else -bias
                 else:
                     fy_split[0, i] = x[S.FY_FL + i]
                     fy_split[1, i] = cov[S.FY_FL + i, S.FY_FL + i]
                     fy_split[2, i] = 0.0
+                    fy_split[3, i] = 0.0
         changed = 0  # bit i: wheel i's posterior changed in this step
         for i in range(4):
             fx = x[S.FX_FL + i]
@@ -810,17 +812,27 @@ def run_kernel(
                         fvar = (fx * fx * cov[ix, ix] + fy * fy * fy_split[1, i]) / (fres * fres)
                         frate = (fx * x[S.FX_RATE_FL + i] + fy * x[S.FY_RATE_FL + i]) / fres
                         split_var = fy * fy * fy_split[2, i] / (fres * fres)
+                        split_err = fy * fy_split[3, i] / fres  # its signed effect on |F|
                     else:
                         fvar = 0.5 * (cov[ix, ix] + fy_split[1, i])
                         frate = 0.0
                         split_var = 0.5 * fy_split[2, i]
+                        split_err = 0.0
+                    # the slow errors that follow the load transfer, each with its sign (the
+                    # peak friction carries them as one state: peak_friction's docstring):
+                    # the transfer model's, as |F| / Fz sees it, and the split's
+                    fz0 = p_loads[P.FZ0_FL + i]
+                    transfer_err = cfg[C_TRANSFER_STD] * (fz[i] - fz0)
+                    transfer_eff = -fres / max(fz[i], 1.0) * transfer_err
+                    bias_sign = transfer_eff if abs(transfer_eff) >= abs(split_err) else split_err
                     # in a fast transient the filtered force lags the slip (which comes from
                     # the wheel speed at once): a lag of force_lag seconds, as variance
                     fvar += (cfg[C_FORCE_LAG] * frate) ** 2
                     pf.peak_friction_update(pf_state, i, pf_p, mus, elapsed, fx, fy, fz[i],
                                             fvar, fz_std[i] ** 2, sx, sy, vsx, vsy,
-                                            pf_last_point[i], pf_scratch,
-                                            p_loads[P.FZ0_FL + i], split_var)
+                                            pf_last_point[i], pf_scratch, fz0, split_var,
+                                            transfer_err * transfer_err,
+                                            1.0 if bias_sign >= 0.0 else -1.0)
                     clock[K_PF_LAST + i] = tk
                     clock[K_MU_STALE + i] = 1.0
             if clock[K_MU_STALE + i] > 0.0:
@@ -1132,7 +1144,8 @@ class Estimator:
         nf.jacobian_states(self.jac_cols)
         self.nf_scratch = np.empty((nf.N_JAC + 4, nf.N_JAC))  # nf.load_covariance's
         self.fz_cov = np.empty((4, 4))  # the wheel loads' covariance, as the filter's implies
-        self.fy_split = np.zeros((3, 4))  # force, its variance, the split's bias variance
+        # force, its variance, the split's bias variance, that bias (signed)
+        self.fy_split = np.zeros((4, 4))
         # the mass: observable where each wheel's force follows from eq. (7), i.e. with the
         # wheel speeds and all the torques; else it stays the vehicle file's
         tun = self.tuning

@@ -110,18 +110,22 @@ The normal force's and the split's slow error
     the inner wheels read 1.09 +- 0.09 on the mu 0.8 road. So each bin's filter carries a
     fourth state beside ``c_x, c_y, rho``: the error of ``y`` in units of its current
     sigma, ``y_meas = y + bias * bias_std``, a Gauss-Markov process of unit variance and
-    correlation time ``force_bias_time`` (3 s). ``bias_std`` is the square root of the
-    variance the caller passes (the normal force's and the split's), signed by the load
-    transfer (negative where the wheel carries less than its static load): both model errors
-    follow the transfer, and change sign with it in a steering reversal, where an unsigned
-    bias read a sine with dwell on mu 0.5 as 0.88 (its band covering the truth 0.53 of the
-    time). Measured (seed 1; seeds 2 and 3 of the same maneuvers, not used to choose
-    anything, in brackets): over the 15 CommonRoad runs the band covers the truth 0.93 -> 0.97
-    (0.91 -> 0.97, 0.94 -> 0.975) of the evaluation time, within 0.1 0.54 -> 0.58 (0.54 ->
-    0.58, 0.52 -> 0.55), the mu 0.8 ramp steer covered 0.53 -> 0.93 (0.63 -> 1.00 on both); the
-    project's own 24 runs within 0.1 0.932 -> 0.937 (0.925 -> 0.928, 0.930 -> 0.941), covered
-    0.983 (unchanged); the reference logs as they were. ``force_bias_time = 0`` restores the
-    noise of correlation time ``load_corr_time``.
+    correlation time ``force_bias_time`` (3 s). ``bias_std`` is the sigma that the load
+    transfer's model error (``transfer_var``) and the split's (``force_bias_var``) give y,
+    signed: each of the two is a fixed relative error of the car times a quantity that
+    changes sign with the transfer (the transfer itself; the split's departure from the
+    load-proportional share), so one state explains the same error before and after a
+    steering reversal, with the sign of the larger of the two (the caller's ``bias_sign``).
+    Unsigned, the mu 0.5 sine with dwell read 0.88, its band covering the truth 0.53 of the
+    time. The rest of the normal force's variance (the filter's own, the static load's) stays
+    noise of correlation time ``load_corr_time``. ``force_bias_time = 0`` counts all of it
+    as such noise, as before. Measured (seed 1; seeds 2 and 3 of the same maneuvers, not used
+    to choose anything, in brackets): over the 15 CommonRoad runs of ``validation/run.py``
+    the band covers the truth 0.93 -> 0.97 (0.91 -> 0.97, 0.94 -> 0.975) of the evaluation
+    time, within 0.1 0.54 -> 0.57 (0.54 -> 0.58, 0.52 -> 0.55), the mu 0.8 ramp steer covered
+    0.53 -> 0.94 (0.63 -> 1.00 on both); the project's own 24 runs within 0.1 0.932 -> 0.936
+    (0.925 -> 0.924, 0.930 -> 0.936), covered 0.98 (unchanged); the reference logs as they
+    were.
 
 Correlated evidence
     The inputs are filtered estimates and their errors are slow: counting each 100 Hz sample
@@ -387,6 +391,11 @@ class PeakFrictionTuning:
         if not self.y_std_floor > 0.0:
             # the innovation variance's only floor that holds past the peak (S > 0 there)
             raise ValueError(f"y_std_floor must be positive, got {self.y_std_floor!r}")
+        for name in ("cx0", "cy0"):
+            # a bin whose filter does not update keeps its stiffness only inside the clamp
+            if not self.c_min <= getattr(self, name) <= self.c_max:
+                raise ValueError(f"{name} must lie within c_min..c_max ({self.c_min}, "
+                                 f"{self.c_max}), got {getattr(self, name)!r}")
         p = np.empty(N_PF)
         for name, value in asdict(self).items():
             p[PF[name.upper()]] = float(value)
@@ -664,6 +673,8 @@ def peak_friction_update(
     scratch: np.ndarray,
     static_load: float = 0.0,
     force_bias_var: float = 0.0,
+    transfer_var: float = 0.0,
+    bias_sign: float = 0.0,
 ) -> bool:
     """One measurement update of one wheel's posterior (in place). Returns whether it ran.
 
@@ -672,12 +683,15 @@ def peak_friction_update(
     the normal force; ``last_point`` (3,) holds this wheel's last used (y, s_x, s_y) and is
     updated. ``static_load`` (N) is the wheel's static load: the bins' mu is the road's
     friction at that load, and the tire's peak at the current load is
-    ``mu (1 + load_sensitivity (Fz / static_load - 1))`` (0: no load sensitivity).
+    ``mu (1 + load_sensitivity (Fz / static_load - 1))`` (0: no load sensitivity, and
+    ``bias_sign`` 0 takes one sign throughout).
     ``force_bias_var`` (N^2) is a slowly varying error of the resultant force beside its
-    noise (the model error of an axle's left/right split): with the normal force's variance
-    it makes the sigma of each bin's bias state, signed by ``normal_force - static_load``
-    (module docstring; with ``force_bias_time = 0`` both count as noise of correlation time
-    ``load_corr_time``). The caller applies the speed and period gates.
+    noise (the model error of an axle's left/right split) and ``transfer_var`` (N^2) the
+    part of ``normal_force_var`` that the load transfer's model error makes: the two make
+    the sigma of each bin's bias state, with the sign ``bias_sign`` (+-1; 0: + where the
+    wheel carries no more than ``static_load``), and the rest of ``normal_force_var``
+    counts as noise of correlation time ``load_corr_time`` (module docstring; with
+    ``force_bias_time = 0`` all of it does). The caller applies the speed and period gates.
     """
     _diffuse(state, wheel, p, elapsed, scratch)
     t_scale = p[PF.SLIP_SCALE_TIME]
@@ -704,14 +718,14 @@ def peak_friction_update(
     # normal-force error and the force's model bias: slow (each bin's BIAS carries it, or
     # counted with its correlation time)
     var_z = (y * y * normal_force_var + force_bias_var) / (fz * fz)
-    # signed sigma of that error: the load transfer's model error and the split's both
-    # follow the transfer (static_load above or below the load)
+    # the signed sigma of the errors that follow the load transfer (the transfer model's and
+    # the split's); the rest of the normal force's (the filter's, the static load's) is noise
     bias_std = 0.0
     if t_bias > 0.0:
-        bias_std = np.sqrt(var_z)
-        if fz < static_load:
-            bias_std = -bias_std
-        var_z = 0.0
+        bias_std = np.sqrt((y * y * transfer_var + force_bias_var) / (fz * fz))
+        sign = bias_sign if bias_sign != 0.0 else (1.0 if fz <= static_load else -1.0)
+        bias_std *= sign
+        var_z = y * y * max(normal_force_var - transfer_var, 0.0) / (fz * fz)
     vsx = slip_x_var + p[PF.SLIP_X_STD_FLOOR] ** 2
     vsy = slip_y_var + p[PF.SLIP_Y_STD_FLOOR] ** 2
     if slip_x * slip_x / vsx + slip_y * slip_y / vsy < p[PF.MIN_SLIP_SNR]:
@@ -740,10 +754,9 @@ def peak_friction_update(
     last_point[0] = y
     last_point[1] = slip_x
     last_point[2] = slip_y
-    # Two passes over the bins, each free of branches so that it vectorises (one loop with
-    # the shape's branches inside ran at 57 ns per bin): the slip and the shape of each bin,
-    # then its likelihood and stiffness update. scratch: [0, nb) log likelihood, then e, x,
-    # g, g' per bin.
+    # Passes over the bins, each free of branches so that it vectorises (one loop with the
+    # shape's branches inside ran at 57 ns per bin): the slip and the shape of each bin, then
+    # the bins' filters (below). scratch: [0, nb) log likelihood, then e, x, g, g' per bin.
     nb = N_BINS
     for s in range(N_SHAPES):
         _shape_pass(state, wheel, s, mus, load_factor, slip_x, slip_y, scratch)
@@ -757,7 +770,9 @@ def peak_friction_update(
     # (likelihood and gains), then the stiffnesses' and the slip error's update, then the
     # bias's. In one loop the fourteen rows of the state took LLVM past its limit of run-time
     # alias checks, and it stayed scalar (1.1 -> 4.9 us an update). scratch: [0, nb) the
-    # log likelihood; the slopes, then the gains, take the places of e, x, g, g' once read.
+    # log likelihood; [nb, 7 nb) per bin dh/dc_x, x, dh/drho, dh/dc_y, the slip noise's
+    # variance and g, then the gains for c_x, c_y, rho and the bias, S u and the innovation
+    # times u (u: 1 where the bin's filter updates, else 0).
     for b in range(N_BINS):
         e = scratch[nb + b]
         g = scratch[3 * nb + b]
