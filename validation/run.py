@@ -143,6 +143,7 @@ def normal_forces_given_mass(maneuvers=MANEUVERS, mus=MUS, seed: int = 1) -> str
             f"{int(np.sum(worst <= 5.0))}/{len(worst)} runs, median {np.median(worst):.2f} %;"
             f" misses: {', '.join(misses) or 'none'}")
 
+
 def per_run_table(runs) -> str:
     lines = ["| maneuver | mu | vx | beta deg | roll deg | Fx % | Fy axle % | Fz % | mu used |"
              " peak mu in band | 2-sigma cover | truth |",
