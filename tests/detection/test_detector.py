@@ -302,7 +302,7 @@ def test_severity_and_limit_time_survive_the_event_log(tmp_path, estimate_factor
     # the message says against which friction the use is judged
     assert "% of the road's friction" in events[0].message
     cautious = D.detect(estimate_factory(t, utilization=_fl_only(u)), D.load_thresholds())
-    assert "of the friction it can count on (its estimate less 1.5 sigma, at least 0.4)" in \
+    assert "of the friction it can count on (its estimate less 1.5 sigma, at least 0.35)" in \
         cautious[0].message
     # a message of the version before the side was named reads back too
     old = D.event_from_record({"t_start": 1.0, "t_end": 2.0, "kind": "rollover_risk",
