@@ -130,6 +130,29 @@ def test_the_friction_reported_is_at_the_static_load(rng):
     assert means[4000.0] / means[0.0] == pytest.approx(1.0 / 0.8, rel=0.05)
 
 
+@pytest.mark.parametrize("exponent, within", [(-0.4, True), (0.0, False)])
+def test_a_tire_whose_stiffness_per_unit_load_falls_with_load(exponent, within, rng):
+    """A real tire's cornering stiffness per unit load falls with the load (here as
+    (Fz / static)^-0.4); learnt at the static load, an inner wheel at 0.45 of it is stiffer
+    than the fit expects, its curve at 0.85 of the friction looks straighter, and the road
+    reads as grippier, unless the fit is given the tire's exponent."""
+    mu, fz0, ratio = 0.8, 4000.0, 0.45
+    w = Wheel(pf.PeakFrictionTuning(cy_load_exponent=exponent))
+    gentle = np.concatenate([np.linspace(0.0, 0.012, 50), np.linspace(0.012, 0.0, 50)])
+    for s in np.tile(gentle, 3):  # gentle curves at the static load teach the stiffness
+        w.feed(tire(mu, s) + rng.normal(0, 0.01), 0.0, s, fz=fz0, static_load=fz0)
+    stiffness = 20.0 * ratio ** -0.4
+    s_end = np.arctanh(0.85) * mu / stiffness
+    for s in np.concatenate([np.linspace(0.0, s_end, 50), np.full(100, s_end)]):
+        w.feed(tire(mu, s, stiffness) + rng.normal(0, 0.01), 0.0, s, fz=ratio * fz0,
+               static_load=fz0)
+    mean, sd = w.moments()
+    if within:
+        assert abs(mean - mu) < 0.1 and abs(mean - mu) < 2 * sd
+    else:
+        assert mean - mu > 0.2 and mean - mu > 2 * sd
+
+
 def test_a_certain_slip_leaves_the_relative_slip_error_out(rng):
     """The fit's relative slip error is bounded by the filter's slip variance: where the
     filter is sure of the slip, the posterior is the one without it, to rounding."""

@@ -127,6 +127,26 @@ The normal force's and the split's slow error
     (0.925 -> 0.924, 0.930 -> 0.936), covered 0.98 (unchanged); the reference logs as they
     were.
 
+The stiffness's load dependence
+    A real tire's slip stiffness per unit load changes with the load: its cornering
+    stiffness ``K = p_Ky1 F_z0 sin(p_Ky4 atan(F_z / (p_Ky2 F_z0)))`` (Pacejka 2012, eq.
+    4.E25) falls per unit load as the load grows, ``d ln(K / F_z) / d ln F_z = -0.03, -0.27,
+    -0.40, -0.68`` at the nominal load of the MF 5.2, MF 6.1/6.2, Sedan Pac2002 and 185/80R14
+    files of ``shared/data/tir``, and the longitudinal ``(p_Kx1 + p_Kx2 dfz) exp(p_Kx3 dfz)``
+    rises, by 0.13-0.42 per unit ``dfz``. The bins' stiffnesses are the tire's at its static
+    load; ``cx_load_exponent``, ``cy_load_exponent`` scale them as ``(Fz / static
+    load)^exponent`` (the load ratio clipped to 0.25-2.5), which scales the slips the shapes
+    see. Both are 0 by default: no sensor here sees how an axle's lateral force splits between
+    its wheels, where the exponent acts, so the data cannot choose it, and the cars measured
+    disagree. Measured with -0.35 lateral (the real files' median; seed 1 of
+    ``validation/run.py``'s runs): the project's 24 runs within 0.1 for 0.936 -> 0.965 of the
+    windows (runs at 0.9 or more 19 -> 21; the simulator's tire has -0.47), but the 15
+    CommonRoad runs, whose tires' stiffness is proportional to the load, 0.574 -> 0.514 and
+    their band's cover 0.969 -> 0.949 (the mu 0.8 lane change 0.95 -> 0.45); with -0.2,
+    0.957 and 0.537; carrying the exponent's uncertainty (0.2-0.35) in the slip error
+    ``rho`` did not help the CommonRoad runs. +0.25 longitudinal moved the reference braking
+    from 1.00 to 0.64. Whoever knows the car's tire can set them from its file.
+
 Correlated evidence
     The inputs are filtered estimates and their errors are slow: counting each 100 Hz sample
     as new evidence would make the posterior overconfident. Each wheel is updated every
@@ -333,9 +353,11 @@ class PF(IntEnum):
     SLIP_SCALE_MAX = 33
     MIN_SLIP_SNR = 34
     FORCE_BIAS_TIME = 35
+    CX_LOAD_EXPONENT = 36
+    CY_LOAD_EXPONENT = 37
 
 
-N_PF = 36
+N_PF = 38
 
 
 @dataclass(frozen=True)
@@ -386,6 +408,10 @@ class PeakFrictionTuning:
     # s, correlation time of the slow error of |F| / Fz (the normal force's and the axle
     # split's), carried in each bin's fit (0: counted with load_corr_time instead)
     force_bias_time: float = 3.0
+    # exponents of the slip stiffnesses per unit load in the load, c(Fz) = c (Fz / static
+    # load)^exponent (module docstring, "The stiffness's load dependence"; 0: none)
+    cx_load_exponent: float = 0.0
+    cy_load_exponent: float = 0.0
 
     def pack(self) -> np.ndarray:
         if not self.y_std_floor > 0.0:
@@ -737,6 +763,19 @@ def peak_friction_update(
     if static_load > 0.0:
         load_factor = 1.0 + p[PF.LOAD_SENSITIVITY] * (fz / static_load - 1.0)
         load_factor = min(max(load_factor, 0.7), 1.1)
+        # the bins' stiffnesses are the tire's at its static load; at another load the
+        # stiffness per unit load differs (module docstring), which scales the slip
+        # the shape sees, and its noise with it
+        qx = p[PF.CX_LOAD_EXPONENT]
+        qy = p[PF.CY_LOAD_EXPONENT]
+        if qx != 0.0 or qy != 0.0:
+            ratio = min(max(fz / static_load, 0.25), 2.5)
+            lx = ratio ** qx
+            ly = ratio ** qy
+            slip_x *= lx
+            slip_y *= ly
+            vsx *= lx * lx
+            vsy *= ly * ly
     shape_err = p[PF.SHAPE_ERROR]
     falloff = p[PF.FALLOFF]
     temper = p[PF.TEMPER]
