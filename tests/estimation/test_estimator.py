@@ -310,9 +310,10 @@ def test_a_lifted_wheel_carries_no_load_and_the_ltr_stays_within_one():
     assert fz.min() == 0.0  # reached, not passed
     assert np.abs(est["ltr"].to_numpy()).max() <= 1.0
     # the other three keep the linear model's loads: the total exceeds the weight by what
-    # the lifted wheel would have pulled (a few per cent), never falls short of it
+    # the lifted wheel would have pulled (a few per cent), never falls short of it but for
+    # the tires' vertical lag, whose time constants differ front and rear (1e-4)
     total = fz.sum(axis=1) / fz[0].sum()
-    assert total.min() > 1.0 - 1e-9 and total.max() < 1.06
+    assert total.min() > 1.0 - 1e-3 and total.max() < 1.06
 
 
 def test_reference_ramp_steer_ends_with_every_wheel_s_peak_friction_within_0_1():
@@ -429,7 +430,10 @@ def test_the_reported_sigmas_carry_the_model_error(maneuver, mu):
     fz = np.stack([log[f"true_fz_{w}"].to_numpy() for w in ("fl", "fr", "rl", "rr")])
     true_ltr = (fz[1] + fz[3] - fz[0] - fz[2]) / fz.sum(axis=0)
     covered, nrms = cover("ltr", true_ltr)
-    assert covered > 0.9 and nrms > 0.15
+    # the LTR's band holds a 10 % error of the transfer model (CG height, roll-stiffness
+    # split), which this car, with the filter's geometry, lacks: since the tires' vertical
+    # lag its errors are an eighth of that sigma (0.12 on the step steer), not trivially less
+    assert covered > 0.9 and nrms > 0.1
 
 
 @pytest.mark.parametrize("name", ["brake-mu0.8", "ramp-steer-mu0.3"])
@@ -571,3 +575,33 @@ def test_impossible_standstill_and_radius_tuning_is_refused_by_name(field, value
 
     with pytest.raises(ValueError, match=field):
         Estimator(load_vehicle(), tuning=EstimatorTuning(**{field: value}))
+
+
+def test_the_lateral_load_transfer_follows_the_simulator_s_tires_at_a_reversal():
+    """The simulator's wheels have mass and ride on a tire spring; at the steering reversals
+    of a lane change the damper carries most of the transfer, and the rigid tire's loads led
+    the true ones by 25 ms: through the tires' vertical lag the transfer's error falls by
+    more than half (346 -> 120 N RMSE), and the peak LTR reads 0.67 as the truth, not 0.73."""
+    import warnings
+
+    from gripwatch.estimation.estimator import EstimatorTuning
+    from gripwatch.simulation import perturbed_vehicle, simulate
+
+    nominal = load_vehicle()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = simulate("lane-change", mu=0.5, vehicle=perturbed_vehicle(nominal), seed=1)
+
+    def transfer(frame, prefix=""):
+        fz = {w: frame[f"{prefix}fz_{w}"].to_numpy() for w in ("fl", "fr", "rl", "rr")}
+        return (fz["fr"] + fz["rr"] - fz["fl"] - fz["rl"]) / 2.0
+
+    truth = transfer(log, "true_")
+    rmse = {}
+    for lag in (False, True):
+        est = estimate(log, nominal, tuning=EstimatorTuning(tire_lag=lag)).frame
+        rmse[lag] = np.sqrt(np.mean((transfer(est) - truth) ** 2))
+        if lag:
+            true_ltr = truth * 2.0 / sum(log[f"true_fz_{w}"] for w in ("fl", "fr", "rl", "rr"))
+            assert np.abs(est["ltr"]).max() == pytest.approx(np.abs(true_ltr).max(), abs=0.02)
+    assert rmse[True] < 0.5 * rmse[False]

@@ -215,3 +215,38 @@ def test_pitch_mode_transfer_settles_to_the_quasi_static_and_follows_its_ode(veh
     assert np.max(np.abs(front - expected)) < 0.02 * step
     assert front[0] < 0.5 * step  # the body takes its time: no instant transfer
     assert front.max() > step  # the damper's share overshoots a little
+
+
+def test_the_roll_transfer_through_the_tires_follows_the_massless_wheel_and_settles(
+        vehicle, model_params):
+    """A roll that ramps for 0.3 s, then holds: the ground feels each corner's compression
+    ``c = -y roll`` through ``k_t (K_s + B s) / (k_t + K_s + B s)`` (the suspension on a wheel
+    held by the tire, the wheel's mass left out), and at rest exactly the rigid tire's load."""
+    from scipy import signal
+
+    from gripwatch.estimation.normal_forces import tire_vertical_lag
+
+    p = model_params
+    kt, k, b, y = p[P.TIRE_STIFFNESS], p[P.K_FL], p[P.B_FL], p[P.Y_FL]
+    k_s = k * kt / (kt - k)  # the filter's K is the spring and the tire in series
+    dt, rate = 0.01, np.deg2rad(20.0)
+    t = np.arange(0, 101) * dt
+    roll = np.minimum(t, 0.3) * rate
+    roll_rate = np.where((t > 0.0) & (t <= 0.3), rate, 0.0)  # at rest at t = 0
+    x = rest_state(vehicle)
+    lag = np.zeros(8)
+    fz = np.empty(4)
+    jac = np.empty((4, N_JAC))
+    change = np.empty((len(t), 2))  # corner fl: through the tires, rigid
+    for i in range(len(t)):
+        x[S.ROLL], x[S.ROLL_RATE] = roll[i], roll_rate[i]
+        normal_forces(x, 0.0, p, fz, jac)
+        rigid = fz[0] - p[P.FZ0_FL]
+        tire_vertical_lag(x, fz, p, lag, dt if i else 0.0)
+        change[i] = fz[0] - p[P.FZ0_FL], rigid
+    sys = signal.lti([kt * b, kt * k_s], [b, kt + k_s])
+    _, expected, _ = signal.lsim(sys, -y * roll, t)
+    assert np.max(np.abs(change[:, 0] - expected)) < 0.02 * np.max(np.abs(expected))
+    # the damper's share arrives late and reduced: below the rigid tire's while it ramps
+    assert np.all(np.abs(change[5:30, 0]) < np.abs(change[5:30, 1]))
+    assert change[-1, 0] == pytest.approx(change[-1, 1], rel=1e-6)  # settled

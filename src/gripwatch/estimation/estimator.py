@@ -104,8 +104,8 @@ N_MISC = 8
  C_FREE_ROLL, C_RADIUS_TAU, C_RADIUS_STD, C_FORCE_LAG, C_LOAD_SPLIT, C_MASS, C_FZ_FLOOR,
  C_PITCH_DYN, C_SPLIT_KY_PEAK, C_SPLIT_STD, C_ATTITUDE_STD, C_RADIUS_LEARNT,
  C_RADIUS_PRIOR_STD, C_STILL_TIME, C_STILL_SPEED, C_STILL_OMEGA, C_STILL_YAW_STD,
- C_STILL_VY_STD, C_STILL_GYRO_STD) = range(26)
-N_CFG = 26
+ C_STILL_VY_STD, C_STILL_GYRO_STD, C_TIRE_LAG) = range(27)
+N_CFG = 27
 Z_OMEGA = int(pm.Z.OMEGA_FL)
 Z_SPEED = int(pm.Z.SPEED)
 Z_YAW_RATE = int(pm.Z.YAW_RATE)
@@ -246,6 +246,9 @@ class EstimatorTuning:
             floor of the mass's one-sigma once it is learnt.
         pitch_dynamics: the front/rear load transfer goes through the body's pitch mode
             (``normal_forces.normal_forces_dynamic``); False: quasi-static.
+        tire_lag: the roll's share of the load transfer reaches the ground through the
+            tires' vertical compliance (``normal_forces.tire_vertical_lag``), where the roll
+            rate is measured; False: at once.
         split_model_std: with ``load_split``, the one-sigma error of the split's departure
             from the load-proportional share, as a fraction of that departure (the same force,
             of opposite signs, on the two wheels). The departure comes from the assumed load
@@ -291,6 +294,7 @@ class EstimatorTuning:
     torque_rel_std: float = 0.02
     fz_floor: float = 0.05
     pitch_dynamics: bool = True
+    tire_lag: bool = True
     split_model_std: float = 1.0
 
     def config(self) -> np.ndarray:
@@ -318,6 +322,7 @@ class EstimatorTuning:
         c[C_MASS] = MASS_MODES[self.mass_estimation]
         c[C_FZ_FLOOR] = self.fz_floor
         c[C_PITCH_DYN] = 1.0 if self.pitch_dynamics else 0.0
+        c[C_TIRE_LAG] = 1.0 if self.tire_lag else 0.0
         c[C_SPLIT_KY_PEAK] = self.split_stiffness_peak_load
         c[C_SPLIT_STD] = self.split_model_std
         c[C_ATTITUDE_STD] = self.static_attitude_std
@@ -560,7 +565,7 @@ def run_kernel(
     rls_theta, rls_p, radius_free, pf_state, pf_last_point, pf_scratch, pf_marg, pf_p, mus,
     cfg, clock, wheel_slip,
     fz, fz_jac, fz_std, jac_cols, nf_scratch, fz_cov, fy_split, status_counts,
-    mass_state, mass_p, p_loads, loads_nominal, mass_scratch, nf_pitch,
+    mass_state, mass_p, p_loads, loads_nominal, mass_scratch, nf_state,
     out_x, out_var, out_fz, out_fz_std, out_mu_used, out_mu, out_mu_std, out_misc, out_slip,
 ):
     """Run samples ``k0 .. k1-1`` in place (inputs indexed [sample, quantity]; outputs
@@ -570,7 +575,8 @@ def run_kernel(
     ``clock`` carry over between calls, so running a log in pieces gives the same result.
     ``p_loads`` is the parameter vector of the normal forces (``p`` with the estimated mass),
     ``loads_nominal`` the vehicle file's unsprung mass and static loads (:data:`L_FZ0`),
-    ``mass_scratch`` a (4, 4) scratch array, ``nf_pitch[2]`` the normal forces' pitch mode,
+    ``mass_scratch`` a (4, 4) scratch array, ``nf_state[10]`` the normal forces' pitch mode
+    (2) and the tires' vertical lag (8),
     ``pf_marg`` (3, 4, N_MU) each wheel's mu posterior, the prior it gives its track partner
     and a scratch row; ``wheel_slip`` (5, 4) a scratch array.
     """
@@ -683,9 +689,14 @@ def run_kernel(
         mass_rel = mass_sd / mass_state[rls.ME_M]
         # normal forces, eq. (17) corrected, with their one-sigma, and the LTR
         if cfg[C_PITCH_DYN] > 0.0:
-            nf.normal_forces_dynamic(x, steer, p_loads, fz, fz_jac, nf_pitch, dt)
+            nf.normal_forces_dynamic(x, steer, p_loads, fz, fz_jac, nf_state[:2], dt)
         else:
             nf.normal_forces(x, steer, p_loads, fz, fz_jac)
+        if cfg[C_TIRE_LAG] > 0.0 and z_valid[Z_ROLL_RATE]:
+            # only where the gyro holds the filter's roll to the body's: with the paper's
+            # sensors the roll is the model's own, and the lag on it made the transfer worse
+            # (a mu 0.5 lane change: 299 -> 483 N RMSE)
+            nf.tire_vertical_lag(x, fz, p_loads, nf_state[2:], dt)
         nf.load_covariance(cov, fz_jac, jac_cols, nf_scratch, fz_cov)
         nf.normal_force_std_of(fz_cov, p_loads, fz, cfg[C_TRANSFER_STD], cfg[C_STATIC_STD],
                                fz_std)
@@ -1180,7 +1191,7 @@ class Estimator:
         self.loads_nominal[L_UNSPRUNG] = self.p[P.MASS] - self.p[P.SPRUNG_MASS]
         self.loads_nominal[L_FZ0:L_FZ0 + 4] = self.p[P.FZ0_FL:P.FZ0_FL + 4]
         self.mass_scratch = np.empty((4, 4))
-        self.nf_pitch = np.zeros(2)
+        self.nf_state = np.zeros(10)
         self.x: np.ndarray | None = None
         self.cov: np.ndarray | None = None
         self._u_last = np.zeros(N_INPUTS)
@@ -1231,7 +1242,7 @@ class Estimator:
             self.fz, self.fz_jac, self.fz_std, self.jac_cols, self.nf_scratch, self.fz_cov,
             self.fy_split, self.status_counts,
             self.mass_state, self.mass_p, self.p_loads, self.loads_nominal, self.mass_scratch,
-            self.nf_pitch,
+            self.nf_state,
             out.x, out.var, out.fz, out.fz_std, out.mu_used, out.mu, out.mu_std, out.misc,
             out.slip,
         )

@@ -29,6 +29,11 @@ Departures (see ``shared/spec/paper-notes.md``):
   ``k_s theta + c theta'``: the lag and small overshoot of the transfer at a brake onset
   (measured on a simulated 0.6 g stop: worst-wheel Fz RMSE 3.3 % of static instead of
   5.0 %, the onset's 0.5 s from 10-14 % to 3-4 %).
+- the tires' vertical compliance: the roll's share of the transfer reaches the ground
+  through each wheel, which the tire spring holds (:func:`tire_vertical_lag`; the damper's
+  force arrives 18 ms late and reduced to 0.88 on the Table 1 car): at the steering
+  reversals of a mu 0.5 lane change the transfer's error 346 -> 120 N RMSE, the peak LTR
+  0.73 -> 0.67 against the truth's 0.67 (the simulator's wheels have mass and tire springs).
 
 Uncertainty: the first-order (linearised) propagation ``J P J'`` of the filter covariance
 through the roll states and the eight force states (the 14-entry layout keeps the heave
@@ -66,6 +71,7 @@ _PX, _PY, _PH_, _PK, _PB, _PFZ0 = int(P.X_FL), int(P.Y_FL), int(P.H_FL), int(P.K
 _PM, _PMB, _PGARM, _PARMU = int(P.MASS), int(P.SPRUNG_MASS), int(P.GRAVITY_ARM), \
     int(P.UNSPRUNG_ARM)
 _PIP = int(P.PITCH_INERTIA)
+_PKT = int(P.TIRE_STIFFNESS)
 
 N_JAC = 14
 """Jacobian layout: the 6 body states (heave, pitch, roll and rates) and the 8 tire forces."""
@@ -164,6 +170,61 @@ def normal_forces_dynamic(x: np.ndarray, steer: float, p: np.ndarray, fz: np.nda
     for i in range(4):
         sign = 0.5 if i < 2 else -0.5
         fz[i] += sign * (d_dyn - d_qs)
+
+
+TIRE_LAG_SUBSTEP = 0.002
+"""s, longest integration step of the wheels' vertical lag in :func:`tire_vertical_lag`."""
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
+def tire_vertical_lag(x: np.ndarray, fz: np.ndarray, p: np.ndarray, lag: np.ndarray,
+                      dt: float) -> None:
+    """The roll part of the wheel loads ``fz[4]`` (in place) as the ground feels it through
+    the tires.
+
+    The loads above are those of a rigid tire under the filter's suspension, whose spring
+    ``K`` is the suspension spring ``K_s`` and the tire's ``k_t`` in series: the roll gives a
+    corner compression ``c = -y roll`` and a load change ``dF = K c + B c'``. The suspension
+    in fact acts on the wheel, which the tire holds: with the wheel's mass left out, the
+    tire's compression ``d`` follows ``(k_t + K_s) d + B d' = K_s c + B c'`` and the ground
+    feels ``k_t d``: the same in steady state, but at a steering reversal, where the damper
+    carries most of the transfer, the true load lagged the rigid tire's by 25 ms and the LTR
+    read up to 0.15 too far ahead (18 ms and 0.88 of the damper's force on the Table 1 car).
+    The roll and its rate are the filter's, which the roll-rate gyro sees; the pitch part
+    stays as :func:`normal_forces_dynamic` has it, whose body motion is a model of its own
+    (with this lag on it too the braking onset's transfer came late). ``d`` is integrated
+    exactly over substeps of at most :data:`TIRE_LAG_SUBSTEP`, ``c`` interpolated linearly
+    within the step from its last value. ``lag[8]`` carries ``c`` and ``d`` of each wheel
+    (m) between calls; ``dt`` is the time since the last call (``<= 0`` or over 1 s: start
+    in steady state).
+    """
+    kt = p[_PKT]
+    # past a second (a pause in the log) the lag has settled: start afresh
+    n = int(math.ceil(dt / TIRE_LAG_SUBSTEP)) if 0.0 < dt <= 1.0 else 0
+    h = dt / n if n > 0 else 0.0
+    for i in range(4):
+        k = p[_PK + i]
+        b = p[_PB + i]
+        yi = p[_PY + i]
+        c_new = -yi * x[_PH]
+        c_rate = -yi * x[_PHD]
+        rigid = k * c_new + b * c_rate  # the roll part of fz[i]
+        if n == 0 or b <= 0.0 or kt <= k:
+            lag[i] = c_new
+            lag[4 + i] = rigid / kt if kt > k else 0.0
+            continue
+        k_s = k * kt / (kt - k)  # the spring alone
+        a_d = math.exp(-h * (kt + k_s) / b)
+        c_old = lag[i]
+        d = lag[4 + i]
+        for j in range(n):
+            # the input K_s c + B c' over the substep, c' the step's rate of the filter
+            c_mid = c_old + (c_new - c_old) * (j + 0.5) / n
+            d_ss = (k_s * c_mid + b * c_rate) / (kt + k_s)
+            d = d_ss + (d - d_ss) * a_d
+        lag[i] = c_new
+        lag[4 + i] = d
+        fz[i] += kt * d - rigid
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract"}, **NO_REFCOUNT)
