@@ -183,13 +183,14 @@ def tire_vertical_lag(x: np.ndarray, fz: np.ndarray, p: np.ndarray, lag: np.ndar
     the tires.
 
     The loads above are those of a rigid tire under the filter's suspension, whose spring
-    ``K`` is the suspension spring ``K_s`` and the tire's ``k_t`` in series: the roll gives a
-    corner compression ``c = -y roll`` and a load change ``dF = K c + B c'``. The suspension
-    in fact acts on the wheel, which the tire holds: with the wheel's mass left out, the
-    tire's compression ``d`` follows ``(k_t + K_s) d + B d' = K_s c + B c'`` and the ground
-    feels ``k_t d``: the same in steady state, but at a steering reversal, where the damper
-    carries most of the transfer, the true load lagged the rigid tire's by 25 ms and the LTR
-    read up to 0.15 too far ahead (18 ms and 0.88 of the damper's force on the Table 1 car).
+    ``K`` is the suspension spring ``K_s`` and the tire's ``k_t`` in series: the roll gives
+    a corner compression ``c = -y roll`` and a load change ``dF = K c + B c'``. The
+    suspension in fact acts on the wheel, which the tire holds: the quarter car (Gillespie
+    1992, ch. 5) with the wheel's mass left out, the tire's compression ``d`` follows ``(k_t
+    + K_s) d + B d' = K_s c + B c'`` and the ground feels ``k_t d``: the same in steady
+    state, but at a steering reversal, where the damper carries most of the transfer, the
+    true load lagged the rigid tire's by 25 ms and the LTR read up to 0.15 too far ahead (18
+    ms and 0.88 of the damper's force on the Table 1 car).
     The roll and its rate are the filter's, which the roll-rate gyro sees; the pitch part
     stays as :func:`normal_forces_dynamic` has it, whose body motion is a model of its own
     (with this lag on it too the braking onset's transfer came late). ``d`` is integrated
